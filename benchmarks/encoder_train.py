@@ -24,7 +24,7 @@ import torch  # noqa: E402
 from unimax.config import load_config  # noqa: E402
 from unimax.encoder.config import EncoderConfig  # noqa: E402
 from unimax.encoder.run import load_windows  # noqa: E402
-from unimax.encoder.train import train_encoder  # noqa: E402
+from unimax.encoder.train import train_encoder, training_labels  # noqa: E402
 
 DEFAULT_MOTIONS = Path(__file__).resolve().parents[2] / "shared" / "data" / "ase_sword_shield"
 
@@ -55,7 +55,8 @@ def main(argv: list[str] | None = None) -> int:
     per_epoch = result.seconds / result.epochs
     # other jobs on the same cores stretch wall time; CPU time / threads is what the run itself used
     print(f"load average {load_before:.1f} before, {os.getloadavg()[0]:.1f} after ({os.cpu_count()} cores); process CPU {cpu:.1f} s = {cpu / args.threads:.1f} s per thread")
-    acc = float((result.logits.argmax(1) == data.labels).double().mean()) if result.logits is not None else float("nan")
+    labels = training_labels(data, cfg)  # identical clips merged into one class unless train.merge_identical_clips=false
+    acc = float((result.logits.argmax(1) == labels).double().mean()) if result.logits is not None else float("nan")
     print(f"{result.epochs} epochs in {result.seconds:.1f} s = {1000 * per_epoch:.1f} ms/epoch on {args.threads} threads; final window accuracy {acc:.4f}")
     total = result.seconds if result.epochs >= 2000 else per_epoch * 2000
     kind = "measured" if result.epochs >= 2000 else f"extrapolated from {result.epochs} epochs"

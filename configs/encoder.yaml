@@ -21,6 +21,7 @@ train:
   batch_size: 0        # full batch: one Adam step per epoch
   weight_decay: 0.0
   class_balanced: false
+  merge_identical_clips: true   # byte-identical clips (3 pairs in Sword&Shield) train as one class, share one center
   metric_loss: cosine     # method=metric: mean cross-clip cosine (= max mean squared distance), or contrastive
   metric_margin: 1.4142
   metric_anchors: 512

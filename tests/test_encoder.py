@@ -160,6 +160,34 @@ def test_classification_reaches_high_accuracy_and_is_deterministic():
     assert not torch.allclose(a.centers, c.centers)
 
 
+def with_duplicate_of_clip(data: WindowDataset, clip: int) -> WindowDataset:
+    """``data`` plus one more clip whose windows are exactly those of ``clip`` (as in Sword&Shield)."""
+    rows = data.labels == clip
+    n = data.num_classes
+    return dataclasses.replace(
+        data, index=torch.cat([data.index, data.index[rows]]), labels=torch.cat([data.labels, torch.full((int(rows.sum()),), n)]),
+        clip_names=[*data.clip_names, f"copy_of_{data.clip_names[clip]}"], durations=[*data.durations, data.durations[clip]], duplicate_groups=[[clip, n]],
+    )
+
+
+def test_canonical_labels_map_groups_to_their_first_clip():
+    labels = torch.tensor([0, 1, 2, 3, 4, 4, 3])
+    assert diag.canonical_labels(labels, [[4, 1], [3, 2]]).tolist() == [0, 1, 2, 2, 1, 1, 2]
+
+
+def test_identical_clips_train_as_one_class():
+    """Two classes with identical windows cap per-clip accuracy; merged they are one class that the head learns fully."""
+    data = with_duplicate_of_clip(synthetic_windows(), clip=2)
+    merged = train_encoder(data, _cfg("train.epochs=60", "train.seed=3"), progress=False)
+    pred = merged.logits.argmax(1)
+    assert float((pred == diag.canonical_labels(data.labels, data.duplicate_groups)).double().mean()) >= 0.98
+    assert not (pred == data.num_classes - 1).any()  # the copy's class is never a target, so never predicted
+    assert torch.allclose(merged.centers[2], merged.centers[-1])  # identical windows, one shared center
+    separate = train_encoder(data, _cfg("train.epochs=60", "train.seed=3", "train.merge_identical_clips=false"), progress=False)
+    ceiling = diag.accuracy_breakdown(separate.logits.argmax(1), data.labels, data.num_classes, data.duplicate_groups)["ceiling"]
+    assert float((separate.logits.argmax(1) == data.labels).double().mean()) <= ceiling + 1e-12 < 0.9
+
+
 def test_minibatch_and_metric_methods_train():
     data = synthetic_windows()
     mb = train_encoder(data, _cfg("train.epochs=15", "train.batch_size=32"), progress=False)

@@ -53,6 +53,10 @@ class TrainConfig:
     batch_size: int = 0  # 0: full batch (one Adam step per epoch over every window)
     weight_decay: float = 0.0
     class_balanced: bool = False  # weight the loss by 1/windows-of-class (clip lengths differ 40x)
+    # Byte-identical clips give identical windows, which no encoder can tell apart (on
+    # Sword&Shield: 3 pairs, accuracy ceiling 97.5%). Merged, each group trains as one class
+    # (labelled by its first clip) and its clips share one center; false: one class per clip.
+    merge_identical_clips: bool = True
     metric_loss: Literal["cosine", "contrastive"] = "cosine"  # method=metric: mean cross-clip cosine, or Chopra et al.'s hinge
     metric_margin: float = 1.4142  # contrastive: push different clips to distance sqrt(2) (orthogonal)
     metric_anchors: int = 512  # contrastive: windows paired with every window per step

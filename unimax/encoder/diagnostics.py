@@ -186,6 +186,14 @@ def distinct_classes(num_classes: int, groups: list[list[int]]) -> list[int]:
     return [i for i in range(num_classes) if i not in drop]
 
 
+def canonical_labels(labels: Tensor, groups: list[list[int]]) -> Tensor:
+    """Clip ids with every member of a duplicate group replaced by the group's first clip."""
+    canonical = torch.arange(int(labels.max()) + 1 if labels.numel() else 0)
+    for g in groups:
+        canonical[sorted(g)] = min(g)
+    return canonical[labels]
+
+
 def accuracy_breakdown(pred: Tensor, labels: Tensor, num_classes: int, groups: list[list[int]]) -> dict[str, float]:
     """Window accuracy, its ceiling under byte-identical clips, and accuracy with the duplicates set aside.
 

@@ -61,6 +61,7 @@ def build_metrics(data: WindowDataset, result: TrainResult, cfg: EncoderConfig) 
         "train_seconds": result.seconds,
         "seconds_per_epoch": result.seconds / result.epochs if result.epochs else 0.0,
         "duplicate_groups": [[data.clip_names[i] for i in g] for g in groups],
+        "identical_clips_merged": bool(cfg.train.merge_identical_clips and groups),
     }
     m["cosines_all"] = diag.cosine_stats(centers)
     m["cosines"] = diag.cosine_stats(centers, groups)
@@ -85,6 +86,9 @@ def build_metrics(data: WindowDataset, result: TrainResult, cfg: EncoderConfig) 
         m["duplicate_center_cosines"] = [float(centers[g[0]] @ centers[g[1]]) for g in groups]
     if result.logits is not None:
         m["accuracy"] = diag.accuracy_breakdown(result.logits.argmax(1), data.labels, n, groups)
+        # what the classifier was trained to predict: merged groups count as one class
+        a = m["accuracy"]
+        a["training_accuracy"] = a["accuracy_duplicates_merged"] if m["identical_clips_merged"] else a["accuracy"]
         w = torch.nn.functional.normalize(result.model.head.weight.detach(), dim=-1)
         m["head_center_alignment"] = float((w * centers).sum(1).mean())  # NC3: classifier rows ∥ centers
         m["head_weight_cosines"] = diag.cosine_stats(w, groups)
@@ -112,7 +116,7 @@ def summary_of(metrics: dict[str, Any]) -> dict[str, Any]:
     keep["uniformity_var"] = metrics["uniformity"]["var"]
     keep["cos_mean"] = metrics["cosines"]["mean"]
     if "accuracy" in metrics:
-        keep["accuracy"] = metrics["accuracy"]["accuracy"]
+        keep["accuracy"] = metrics["accuracy"]["training_accuracy"]
     return keep
 
 
@@ -131,8 +135,10 @@ def format_report(m: dict[str, Any]) -> str:
         lines.append(f"training: {m['epochs']} epochs in {m['train_seconds']:.1f} s ({m['seconds_per_epoch'] * 1000:.0f} ms/epoch)")
     if "accuracy" in m:
         a = m["accuracy"]
+        classes = "identical clips merged into one class" if m.get("identical_clips_merged") else "one class per clip"
+        lines.append(f"training accuracy {_pct(a['training_accuracy'])} on {a['windows']} windows ({classes})")
         lines.append(
-            f"window accuracy {_pct(a['accuracy'])} (ceiling with identical clips {_pct(a['ceiling'])}); "
+            f"per-clip window accuracy {_pct(a['accuracy'])} (ceiling with identical clips {_pct(a['ceiling'])}); "
             f"excluding duplicate clips {_pct(a['accuracy_excl_duplicates'])} of {a['windows_excl_duplicates']}; duplicates merged {_pct(a['accuracy_duplicates_merged'])}"
         )
     if "accuracy_nearest_center" in m:
@@ -183,10 +189,11 @@ def format_comparison(runs: list[dict[str, Any]]) -> str:
     for m in runs:
         u, ua, c = m["uniformity"], m["uniformity_all"], m["cosines"]
         acc = m.get("accuracy", m.get("accuracy_nearest_center"))
+        acc_value = acc.get("training_accuracy", acc["accuracy"]) if acc else None
         nc1 = f"{m['nc1']:.3g}" if "nc1" in m else "-"
         rows.append(
             f"| {m.get('label', m['method'])} | {u['n']} | {u['std']:.1f} | {u['var']:.0f} | {u['var_over_floor']:.2f} | {u['excess_cv']:.3f} | {ua['std']:.1f} | "
-            f"{c['mean']:+.4f} | {c['std']:.4f} | {c['max']:+.3f} | {c['min_angle_deg']:.1f}° | {nc1} | {_pct(acc['accuracy']) if acc else '-'} |"
+            f"{c['mean']:+.4f} | {c['std']:.4f} | {c['max']:+.3f} | {c['min_angle_deg']:.1f}° | {nc1} | {_pct(acc_value) if acc else '-'} |"
         )
     if runs:
         u, ua, c = runs[0]["uniformity"], runs[0]["uniformity_all"], runs[0]["cosines"]

@@ -103,13 +103,14 @@ def contrastive_loss(z: Tensor, labels: Tensor, anchors: Tensor, margin: float) 
 class _Objective:
     """The loss of one method; anchors of the contrastive variant are drawn from a seeded generator."""
 
-    def __init__(self, cfg: EncoderConfig, model: WindowEncoder, data: WindowDataset) -> None:
+    def __init__(self, cfg: EncoderConfig, model: WindowEncoder, labels: Tensor, num_classes: int) -> None:
         tc = cfg.train
-        self.method, self.model, self.n, self.cfg = tc.method, model, data.num_classes, tc
+        self.method, self.model, self.n, self.cfg = tc.method, model, num_classes, tc
         self.class_weight = None
         if tc.method == "classification" and tc.class_balanced:
-            counts = data.windows_per_class().to(torch.float32)
-            self.class_weight = counts.sum() / (self.n * counts)
+            counts = torch.bincount(labels, minlength=num_classes).to(torch.float32)
+            present = counts > 0  # merged duplicates leave classes without windows
+            self.class_weight = torch.where(present, counts.sum() / (int(present.sum()) * counts.clamp(min=1)), torch.zeros_like(counts))
         self.generator = torch.Generator().manual_seed(tc.seed + 2)
 
     def _anchors(self, count: int, generator: torch.Generator) -> Tensor:
@@ -126,16 +127,23 @@ class _Objective:
         return contrastive_loss(z, labels, self._anchors(z.shape[0], gen), self.cfg.metric_margin), None
 
 
-def _snapshot(epoch: int, objective: _Objective, encode: _Encoded, data: WindowDataset, points: Tensor, spc: int, distinct: list[int], t0: float) -> dict:
-    """Diagnostics of the current model on every window (no gradient)."""
+def training_labels(data: WindowDataset, cfg: EncoderConfig) -> Tensor:
+    """The class of every window: its clip, or its duplicate group's first clip when merged."""
+    if cfg.train.merge_identical_clips:
+        return diag.canonical_labels(data.labels, data.duplicate_groups)
+    return data.labels
+
+
+def _snapshot(epoch: int, objective: _Objective, encode: _Encoded, data: WindowDataset, labels: Tensor, points: Tensor, spc: int, distinct: list[int], t0: float) -> dict:
+    """Diagnostics of the current model on every window (no gradient); ``labels`` are the training classes."""
     n = data.num_classes
     with torch.no_grad():
         z = encode()
-        loss, logits = objective(z, data.labels, evaluation=True)
+        loss, logits = objective(z, labels, evaluation=True)
     centers = diag.class_centers(z, data.labels, n)
     row = {"epoch": epoch, "seconds": time.perf_counter() - t0, "loss": float(loss), "nc1": diag.nc1(z, data.labels, n)}
     if logits is not None:
-        row["accuracy"] = float((logits.argmax(1) == data.labels).double().mean())
+        row["accuracy"] = float((logits.argmax(1) == labels).double().mean())
     cos = diag.cosine_stats(centers, data.duplicate_groups)
     row.update(cos_mean=cos["mean"], cos_std=cos["std"], cos_max=cos["max"])
     # the same sphere points at every snapshot, so the curve shows the centers moving, not sampling noise
@@ -181,7 +189,8 @@ def _train(data: WindowDataset, cfg: EncoderConfig, progress: bool, on_snapshot:
         model = build_model(data, cfg, with_head=tc.method == "classification")
     encode = _Encoded(model, data)
     opt = torch.optim.Adam(model.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
-    objective = _Objective(cfg, model, data)
+    all_labels = training_labels(data, cfg)
+    objective = _Objective(cfg, model, all_labels, n)
     shuffle = torch.Generator().manual_seed(tc.seed + 1)
     spc = cfg.uniformity.samples_per_center
     points = diag.sphere_points(spc * n, cfg.network.embedding_dim, torch.Generator().manual_seed(cfg.uniformity.seed))
@@ -200,7 +209,7 @@ def _train(data: WindowDataset, cfg: EncoderConfig, progress: bool, on_snapshot:
         for start in range(0, w, batch):
             ids = order[start : start + batch]
             z = encode(None if batch == w else ids)
-            labels = data.labels[ids]
+            labels = all_labels[ids]
             loss, logits = objective(z, labels)
             opt.zero_grad(set_to_none=True)
             loss.backward()
@@ -212,7 +221,7 @@ def _train(data: WindowDataset, cfg: EncoderConfig, progress: bool, on_snapshot:
         if tc.method == "classification":
             postfix["acc"] = f"{correct / w:.4f}"
         if epoch % tc.log_every == 0 or epoch == tc.epochs or epoch == 1:
-            row = _snapshot(epoch, objective, encode, data, points, spc, distinct, t0)
+            row = _snapshot(epoch, objective, encode, data, all_labels, points, spc, distinct, t0)
             history.append(row)
             last_uniformity = f"{row['uniformity_std']:.1f}"
             if on_snapshot is not None:
