@@ -90,3 +90,20 @@ def test_checkpoint_subject_rolls_out_and_refuses_other_datasets(tmp_path, lib):
         load_subject(str(other), lib, space, cfg)
     with pytest.raises(FileNotFoundError, match="neither a reference policy"):
         load_subject(str(tmp_path / "missing"), lib, space, cfg)
+
+
+def test_an_encoder_with_other_centers_than_the_policy_was_trained_on_is_refused(tmp_path, lib):
+    from unimax.cli import main
+    from unimax.encoder.artifact import load_encoder_artifact
+
+    enc = tmp_path / "enc"
+    assert main(["encoder", "train", "--motions", str(BUILTIN), "--out", str(enc), "--method", "random", "--quiet"]) == 0
+    art = load_encoder_artifact(enc)
+    run, stale = tmp_path / "run", tmp_path / "stale"
+    run.mkdir(), stale.mkdir()
+    write_checkpoint(run, lib, art.centers)
+    write_checkpoint(stale, lib, torch.nn.functional.normalize(torch.randn_like(art.centers), dim=-1))
+    cfg = load_config(EvalConfig, None, ["sim_threads=1", f"encoder={enc}"])
+    assert torch.equal(load_skill_space(cfg, lib, [str(run)]).centers, art.centers)
+    with pytest.raises(ValueError, match="other skill centers"):
+        load_skill_space(cfg, lib, [str(stale)])

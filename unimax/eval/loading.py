@@ -76,6 +76,15 @@ def load_skill_space(cfg: EvalConfig, motion_lib, specs: list[str]) -> SkillSpac
     if not encoder:
         return SkillSpace(cfg.embedding_dim if centers is None else int(centers.shape[1]), centers)
     art = load_encoder_artifact(encoder, expected_dataset_hash=motion_lib.dataset_hash())
+    art.check_motion_lib(motion_lib)  # the windows it classifies must be the features it was trained on
+    for spec in specs:
+        if spec not in REFERENCE_SUBJECTS:
+            trained = read_checkpoint(spec)["centers"].to(torch.float32)
+            if trained.shape != art.centers.shape or not torch.allclose(trained, art.centers.to(torch.float32), atol=1e-5):
+                raise ValueError(
+                    f"{spec} was trained on other skill centers than the encoder {encoder} holds: its u_i would be wrong; "
+                    "pass the run's own encoder (its config key 'encoder') or leave --encoder out"
+                )
     return SkillSpace.from_artifact(art)
 
 
