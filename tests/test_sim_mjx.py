@@ -6,6 +6,12 @@ simulator and is marked slow. Run with ``-s`` for the parity numbers.
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
 import torch
 
@@ -16,21 +22,21 @@ from unimax.sim.backend import BatchedSim  # noqa: E402
 from unimax.sim.mjx_backend import MjxSim  # noqa: E402
 from unimax.sim.mujoco_backend import MujocoBatchSim  # noqa: E402
 
+from mjx_compare import STARTS, ground_errors, reference, run_both  # noqa: E402
+
 pytestmark = pytest.mark.slow
 
 N = 2
-STARTS = [("RunForward", 0.5), ("Atk_SlashDown", 0.3), ("Idle_Battle_Motion", 1.0), ("Atk_Kick", 0.2)]
+# MJX on a CPU in float32, with unimax.sim.mjx_parity (measured on MuJoCo/MJX 4.1): the three
+# starts whose contacts begin well apart stay within 0.4 mm over 30 control steps; Atk_Kick
+# has a foot corner at ~0 distance that touches one physics step earlier in MuJoCo than in
+# float32 MJX, and the trajectories part from there (float64 MJX follows MuJoCo there too).
+FLOAT32_MATCHING = ["RunForward@0.5", "Atk_SlashDown@0.3", "Idle_Battle_Motion@1.0"]
 
 
 @pytest.fixture(scope="module")
 def mjx_sim(warrior):
     return MjxSim(warrior, N)
-
-
-def reference(lib, names_times):
-    clips = torch.tensor([lib.clip_index(n) for n, _ in names_times])
-    times = torch.tensor([t for _, t in names_times], dtype=torch.float64)
-    return clips, times
 
 
 def test_protocol_and_state_exchange(mjx_sim, warrior):
@@ -42,25 +48,6 @@ def test_protocol_and_state_exchange(mjx_sim, warrior):
     assert torch.allclose(mjx_sim.state().root_pos[1], torch.tensor([0.3, -0.2, 1.4]))
 
 
-def run_both(cpu, mjx_sim, lib, clips, t0, lift: float, track: bool, steps: int = 30, at_rest: bool = False):
-    """Same start (root lifted by ``lift``), same PD targets; worst body position error (steps, N) in m."""
-    s = lib.state(clips, t0)
-    root_pos = s.root_pos.clone()
-    root_pos[:, 2] += lift
-    k = 0.0 if at_rest else 1.0
-    for sim in (cpu, mjx_sim):
-        sim.set_state(None, root_pos, s.root_rot, k * s.root_vel, k * s.root_ang_vel, s.dof_pos, k * s.dof_vel)
-    errors = []
-    for k in range(steps):
-        targets = lib.state(clips, t0 + (k + 1) / 30.0).dof_pos if track else s.dof_pos
-        for sim in (cpu, mjx_sim):
-            sim.set_pd_targets(targets)
-            sim.step(4)
-        a, b = cpu.state(), mjx_sim.state()
-        errors.append((a.body_pos - b.body_pos.cpu()).norm(dim=-1).max(dim=-1).values)
-    return torch.stack(errors)
-
-
 def test_matches_mujoco_backend_in_the_air(mjx_sim, warrior, sword_shield_lib):
     """Without contacts or saturated servos, MJX (float32) = MuJoCo (float64) to float32 precision."""
     cpu = MujocoBatchSim(warrior, N, threads=1)
@@ -70,25 +57,33 @@ def test_matches_mujoco_backend_in_the_air(mjx_sim, warrior, sword_shield_lib):
     assert err.max() < 1e-4
 
 
-def test_matches_mujoco_backend_for_30_control_steps(mjx_sim, warrior, sword_shield_lib):
-    """On the ground, tracking the clip (targets one step ahead) from several reference states: report.
+def _print(errors: dict[str, list[float]], label: str) -> None:
+    for name, e in errors.items():
+        print(f"{label} mjx vs mujoco from {name}: worst body position error after 1 / 10 / 30 control steps {e[0]:.3f} / {e[9]:.3f} / {e[29]:.3f} mm")
 
-    The trajectories separate: contacts differ slightly from the first step, and where a
-    servo saturates MuJoCo 4.0's implicitfast drops that actuator's damping from the
-    implicit derivative (qDeriv) while MJX 3.17 keeps it; both then grow chaotically.
-    """
-    lib = sword_shield_lib
-    cpu = MujocoBatchSim(warrior, N, threads=1)
+
+def test_matches_mujoco_backend_on_the_ground_for_30_control_steps(mjx_sim, warrior, sword_shield_lib):
+    """Tracking the clip (targets one step ahead) from several reference states, float32 MJX."""
+    errors = ground_errors(sword_shield_lib, warrior, mjx_sim)
     print()
-    for batch in (STARTS[:2], STARTS[2:]):
-        clips, t0 = reference(lib, batch)
-        err = run_both(cpu, mjx_sim, lib, clips, t0, lift=0.0, track=True)
-        for i, (name, t) in enumerate(batch):
-            e = err[:, i] * 1000
-            print(f"mjx vs mujoco from {name}@{t}s: worst body position error after 1 / 10 / 30 control steps "
-                  f"{e[0]:.2f} / {e[9]:.2f} / {e[29]:.2f} mm (max {e.max():.2f} mm)")
-        assert err[0].max() < 0.005, "after one control step the backends agree within 5 mm"
-        assert torch.isfinite(err).all()
+    _print(errors, "float32")
+    for name in FLOAT32_MATCHING:
+        assert max(errors[name]) < 2.0, f"{name}: {max(errors[name]):.2f} mm"
+    assert all(e[0] < 0.01 for e in errors.values())  # one control step: identical to float32 precision
+    assert all(torch.isfinite(torch.tensor(e)).all() for e in errors.values())
+
+
+def test_float64_mjx_matches_mujoco_from_every_start(sword_shield_dir):
+    """In float64 (its own process: x64 must be on before JAX makes arrays) every start follows MuJoCo."""
+    script = Path(__file__).with_name("mjx_compare.py")
+    env = {**os.environ, "PYTHONPATH": str(script.parent.parent)}
+    run = subprocess.run([sys.executable, str(script), str(sword_shield_dir)], capture_output=True, text=True, timeout=1200, env=env)
+    assert run.returncode == 0, run.stderr[-3000:]
+    errors = json.loads(run.stdout.strip().splitlines()[-1])
+    print()
+    _print(errors, "float64")
+    for name, e in errors.items():
+        assert max(e) < 1.0, f"{name}: {max(e):.3f} mm"
 
 
 def test_ground_contacts_agree_with_mujoco_backend(mjx_sim, warrior):

@@ -109,7 +109,8 @@ class CharacterEnv:
             raise ValueError(f"init_mode={cfg.init_mode!r} needs reference motions: pass motion_lib or set motion_file")
         self.motion_lib = motion_lib
         self.sim = sim if sim is not None else make_sim(
-            cfg.backend, self.character, cfg.num_envs, threads=cfg.threads, sim_hz=cfg.sim_hz, state_limit=cfg.state_limit, mjx_impl=cfg.mjx_impl
+            cfg.backend, self.character, cfg.num_envs, threads=cfg.threads, sim_hz=cfg.sim_hz, state_limit=cfg.state_limit, mjx_impl=cfg.mjx_impl,
+            mjx_match_mujoco=cfg.mjx_match_mujoco,
         )
         if abs(self.sim.physics_dt - 1.0 / cfg.sim_hz) > 1e-12:
             raise ValueError(f"sim physics_dt {self.sim.physics_dt} does not match cfg.sim_hz {cfg.sim_hz}")

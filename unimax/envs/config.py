@@ -23,6 +23,7 @@ class CharacterEnvConfig:
     motion_file: str = ""  # dataset for reference-state initialization ("" : none; default-pose starts only)
     backend: Literal["mujoco", "mjx"] = "mujoco"
     mjx_impl: Literal["jax", "warp"] = "jax"
+    mjx_match_mujoco: bool = True  # mjx "jax": MuJoCo's box-plane contacts and saturated-servo damping (unimax.sim.mjx_parity)
     num_envs: int = 1024
     threads: int = 0  # mujoco backend worker threads (0: all CPUs)
     sim_hz: float = 120.0

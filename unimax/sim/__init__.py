@@ -23,6 +23,7 @@ def make_sim(
     fallback_qpos: np.ndarray | None = None,
     state_limit: float = 1e4,
     mjx_impl: str = "jax",
+    mjx_match_mujoco: bool = True,
 ) -> BatchedSim:
     """Create ``num_envs`` simulations of ``character`` on ``backend``."""
     if backend == "mujoco":
@@ -32,7 +33,7 @@ def make_sim(
     if backend == "mjx":
         from unimax.sim.mjx_backend import MjxSim
 
-        return MjxSim(character, num_envs, sim_hz=sim_hz, impl=mjx_impl, fallback_qpos=fallback_qpos, state_limit=state_limit)
+        return MjxSim(character, num_envs, sim_hz=sim_hz, impl=mjx_impl, fallback_qpos=fallback_qpos, state_limit=state_limit, match_mujoco=mjx_match_mujoco)
     raise ValueError(f"unknown simulation backend {backend!r}; expected one of {list(BACKENDS)}")
 
 

@@ -12,6 +12,10 @@ than MuJoCo; the built-in characters collide with the floor plane only, which MJ
 supports. On a CPU, MJX is slow (minutes to compile, ~ms per step for one
 simulation); it is meant for GPUs.
 
+By default (``match_mujoco``) two fixes from :mod:`unimax.sim.mjx_parity` make MJX compute
+MuJoCo's box-plane contacts and saturated-servo damping; without them the two backends
+part by 0.1-0.5 m within 30 control steps on the ground.
+
 Ground contact per body is read from MJX's contact list at the new state (a contact
 with penetration between one of the body's geoms and a world geom), the same event
 the mujoco backend's contact sensors count.
@@ -49,6 +53,8 @@ class MjxSim:
         fallback_qpos: state (zero velocity) a failed simulation is reset to;
             default: ``character.standing_qpos()``.
         state_limit: |qpos| or |qvel| beyond this counts as a blow-up.
+        match_mujoco: with ``impl="jax"``, install :mod:`unimax.sim.mjx_parity` (process-wide)
+            so MJX computes MuJoCo's contacts and servo damping; False: stock MJX.
     """
 
     def __init__(
@@ -59,6 +65,7 @@ class MjxSim:
         impl: str = "jax",
         fallback_qpos: np.ndarray | None = None,
         state_limit: float = 1e4,
+        match_mujoco: bool = True,
     ) -> None:
         jax, jnp, mjx = _import_mjx()
         if impl not in ("jax", "warp"):
@@ -70,6 +77,12 @@ class MjxSim:
                 raise ImportError("impl='warp' needs warp-lang (pip install warp-lang)") from err
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        from unimax.sim import mjx_parity
+
+        if impl == "jax" and match_mujoco:
+            mjx_parity.install()  # before anything below traces mjx.step
+        elif mjx_parity.installed():
+            raise RuntimeError("stock MJX was asked for (match_mujoco=False), but this process already installed unimax.sim.mjx_parity")
         self._jax, self._jnp = jax, jnp
         self.character = character
         self.num_envs = int(num_envs)
