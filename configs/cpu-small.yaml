@@ -8,6 +8,7 @@ horizon: 32
 seed: 0
 torch_threads: 2
 checkpoint_every: 20
+snapshot_every: 100    # policy snapshots (~0.8M samples apart) for `unimax judge`
 env:
   character: warrior
   num_envs: 256
@@ -31,7 +32,11 @@ networks:
   actor_hidden: [256, 128]
   critic_hidden: [256, 128]
   disc_hidden: [256, 128]
-  log_std: -2.9
+  # CALM fixes log-std at -2.9 for billions of samples; on a CPU budget a learned std from
+  # exp(-1.6) = 0.2 explores enough to learn balance: episode length 14 -> 3x+ within an hour
+  # (fixed -2.9: 19 -> 26 in the same 1.1M samples; see issue 5's note)
+  log_std: -1.6
+  learn_log_std: true
 skills:
   center_prob: 0.5
   kappa: 50.0

@@ -104,3 +104,22 @@ def test_policy_video_of_a_checkpoint(builtin_encoder, tmp_path):
             pytest.skip(f"no offscreen rendering here: {err}")
         raise
     assert [p.suffix for p in paths] == [".mp4", ".png"] and all(p.stat().st_size > 0 for p in paths)
+
+
+def test_snapshots_and_judging_under_the_final_discriminator(builtin_encoder, tmp_path):
+    from unimax.learning.judge import INITIAL, judge_policies
+
+    trainer = UniMaxTrainer(_config(builtin_encoder, tmp_path, "snapshot_every=1", "checkpoint_every=100"), quiet=True)
+    trainer.train(max_iterations=2)
+    snaps = sorted((tmp_path / "snapshots").glob("*.pt"))
+    assert [p.name for p in snaps] == ["iter_000001.pt", "iter_000002.pt"]
+    snap = load_checkpoint(snaps[-1])
+    assert snap["snapshot"] and "disc" not in snap and "replay" not in snap
+    for (name, a), (_, b) in zip(trainer.policy.state_dict().items(), snap["ppo"]["policy"].items()):
+        assert torch.equal(a, b), name  # the last snapshot is the final policy
+    rows = judge_policies(tmp_path, [INITIAL, str(snaps[-1]), str(tmp_path)], iterations=1)
+    assert [r["trained_samples"] for r in rows] == [0, 128, 128]
+    # the same policy, the same environments and the same judge give the same score
+    assert rows[1]["style_reward"] == rows[2]["style_reward"]
+    assert rows[0]["style_reward"] != rows[2]["style_reward"]
+    assert all(torch.isfinite(torch.tensor(r["style_reward"])) for r in rows)

@@ -19,6 +19,7 @@ COMMAND_MODULES: list[str] = [
     "unimax.motion.commands",
     "unimax.encoder.commands",
     "unimax.learning.commands",
+    "unimax.learning.judge",
     "unimax.demo",
     "unimax.eval.commands",
 ]

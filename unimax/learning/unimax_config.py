@@ -52,6 +52,7 @@ class UniMaxConfig:
     seed: int = 0
     torch_threads: int = 0  # 0: leave torch's default
     checkpoint_every: int = 50  # iterations
+    snapshot_every: int = 0  # iterations between policy-only snapshots in OUT/snapshots (0: none), for `unimax judge`
     time_limit_minutes: float = 0.0  # stop (with a checkpoint) after this much wall-clock time; 0: no limit
     log_every: int = 1
     env: CharacterEnvConfig = field(default_factory=CharacterEnvConfig)

@@ -134,6 +134,7 @@ class UniMaxTrainer:
 
     # ------------------------------------------------------------------ rollout
     def _policy_input(self, obs: Tensor, update: bool) -> Tensor:
+        """Progress-embedded, normalized policy input; ``update`` adds ``obs`` to the normalizer's statistics."""
         s = self.skills.encode_state(obs, self.env.motion_times, self.env.clip_ids, self.use_center)
         return self.policy.preprocess(s, update=update)
 
@@ -142,13 +143,13 @@ class UniMaxTrainer:
         return motion_times.unsqueeze(1) - back
 
     @torch.no_grad()
-    def collect(self) -> None:
+    def collect(self, update_normalizer: bool = True) -> None:
         env, buf = self.env, self.buffer
         buf.reset()
         obs = env.obs
         self._step_clips: list[Tensor] = []
         for _ in range(self.cfg.horizon):
-            x = self._policy_input(obs, update=True)
+            x = self._policy_input(obs, update=update_normalizer)
             z, use_center = self.z, self.use_center
             sample = self.policy.act(x, z, generator=self.generator)
             obs, _, terminated, truncated, info = env.step(sample.actions)
@@ -291,6 +292,22 @@ class UniMaxTrainer:
     def save(self) -> Path:
         return save_checkpoint(self.checkpoint_path(), self.state_dict())
 
+    def save_snapshot(self) -> Path:
+        """The policy alone (no optimizer, replay or environments), kept for :mod:`unimax.learning.judge` and evaluation."""
+        state = {
+            "format": "unimax.trainer/1",
+            "snapshot": True,
+            "config": dataclasses.asdict(self.cfg),
+            "samples": self.samples,
+            "iteration": self.iteration,
+            "ppo": {"policy": self.policy.state_dict()},
+            "centers": self.artifact.centers.clone(),
+            "clip_names": list(self.lib.clip_names),
+            "dataset_hash": self.lib.dataset_hash(),
+            "character": self.character.name,
+        }
+        return save_checkpoint(self.out / "snapshots" / f"iter_{self.iteration:06d}.pt", state)
+
     # ------------------------------------------------------------------ the run
     def train(self, max_iterations: int | None = None) -> dict[str, float]:
         """Train until ``total_samples`` (or ``max_iterations`` more iterations); checkpoint atomically."""
@@ -316,6 +333,8 @@ class UniMaxTrainer:
                 if self.iteration % cfg.checkpoint_every == 0:
                     self.save()
                     self._plot()
+                if cfg.snapshot_every and self.iteration % cfg.snapshot_every == 0 and self.rank == 0:
+                    self.save_snapshot()
             self.save()
             self._plot()
         finally:

@@ -1,0 +1,80 @@
+"""Style reward under one fixed discriminator: did the policy's motion improve, or only its judge?
+
+The style reward logged during training comes from a discriminator that learns beside the
+policy. It can fall while the policy improves, because the judge becomes stricter (its
+conditional accuracy on dataset transitions rises from chance to ~90% in a CPU run). To
+measure the policy alone, every policy here acts in the same fresh environments (same
+seed, same starts and skills, normalizers frozen) and one discriminator (the run's final
+one) scores all of their transitions.
+
+    unimax judge runs/x --policies init runs/x/snapshots/iter_000200.pt runs/x
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from pathlib import Path
+
+import torch
+
+from unimax.config import _build
+from unimax.learning.checkpoint import load_checkpoint
+from unimax.learning.unimax_config import UniMaxConfig
+
+INITIAL = "init"  # the policy the run started from (rebuilt from its seed)
+
+
+def _checkpoint_file(path: str | Path) -> Path:
+    path = Path(path)
+    return path / "checkpoint.pt" if path.is_dir() else path
+
+
+def judge_policies(run: str | Path, policies: list[str], iterations: int = 4, quiet: bool = True) -> list[dict]:
+    """Mean style reward per step and episode length of each policy, all scored by ``run``'s discriminator."""
+    from unimax.learning.unimax_trainer import UniMaxTrainer
+
+    final = load_checkpoint(_checkpoint_file(run))
+    cfg = _build(UniMaxConfig, final["config"], "", str(run))
+    cfg = dataclasses.replace(cfg, out=str(Path(run) / "judge"))
+    rows = []
+    for spec in policies:
+        trainer = UniMaxTrainer(cfg, quiet=quiet)  # same seed: same environments, starts and skills for every policy
+        if spec != INITIAL:
+            state = load_checkpoint(_checkpoint_file(spec))
+            if state.get("dataset_hash") != final["dataset_hash"]:
+                raise ValueError(f"{spec} was trained on another dataset than {run}")
+            trainer.policy.load_state_dict(state["ppo"]["policy"])
+        trainer.disc.load_state_dict(final["disc"])
+        rewards, lengths = [], []
+        for _ in range(iterations):
+            trainer.collect(update_normalizer=spec == INITIAL)  # the untrained policy learns its statistics as in training
+            rewards.append(trainer.compute_rewards().mean())
+            lengths.extend(trainer.stats.lengths)
+            trainer.stats.pop()
+        samples = 0 if spec == INITIAL else int(state.get("samples", 0))
+        rows.append({
+            "policy": spec,
+            "trained_samples": samples,
+            "style_reward": float(torch.stack(rewards).mean()),
+            "episode_length": float(torch.tensor(lengths).mean()) if lengths else float("nan"),
+            "episodes": len(lengths),
+        })
+    return rows
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("judge", help="score policies of a run with one fixed discriminator (the run's final one)")
+    p.add_argument("run", help="training run folder (its checkpoint.pt supplies the discriminator and config)")
+    p.add_argument("--policies", nargs="+", default=None, help=f"checkpoints or snapshots to score; '{INITIAL}' = the untrained policy (default: {INITIAL}, the snapshots, the run)")
+    p.add_argument("--iterations", type=int, default=4, help="rollouts of `horizon` steps in every environment per policy")
+    p.set_defaults(func=run_judge)
+
+
+def run_judge(args: argparse.Namespace) -> int:
+    policies = args.policies or [INITIAL, *sorted(str(p) for p in (Path(args.run) / "snapshots").glob("*.pt")), args.run]
+    rows = judge_policies(args.run, policies, iterations=args.iterations)
+    print("| policy | trained samples | style reward (final D) | episode length | episodes |\n|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['policy']} | {r['trained_samples']:,} | {r['style_reward']:.4f} | {r['episode_length']:.1f} | {r['episodes']} |")
+    return 0
