@@ -163,12 +163,13 @@ def format_report(m: dict[str, Any]) -> str:
         lines.append(f"correlation of a center's count with its clip's length (distinct clips): {u['count_duration_corr']:+.2f}")
     if m["duplicate_groups"]:
         lines.append("")
-        lines.append("byte-identical clips (one class each, indistinguishable windows):")
+        how = "trained as one class, one shared center" if m.get("identical_clips_merged") else "one class each, indistinguishable windows"
+        lines.append(f"byte-identical clips ({how}):")
         for i, g in enumerate(m["duplicate_groups"]):
             extra = ""
             if "duplicate_center_cosines" in m:
                 extra = f"  center cos {m['duplicate_center_cosines'][i]:.6f}"
-            if "duplicate_head_cosines" in m:
+            if "duplicate_head_cosines" in m and not m.get("identical_clips_merged"):
                 extra += f"  head-row cos {m['duplicate_head_cosines'][i]:+.3f}"
             lines.append(f"  {' = '.join(_short(x) for x in g)}{extra}")
     if m["neighbours"]:
