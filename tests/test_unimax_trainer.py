@@ -123,3 +123,11 @@ def test_snapshots_and_judging_under_the_final_discriminator(builtin_encoder, tm
     assert rows[1]["style_reward"] == rows[2]["style_reward"]
     assert rows[0]["style_reward"] != rows[2]["style_reward"]
     assert all(torch.isfinite(torch.tensor(r["style_reward"])) for r in rows)
+
+
+def test_a_budget_that_is_not_whole_rollouts_ends_cleanly(builtin_encoder, tmp_path):
+    """8 envs x 8 steps = 64 samples per iteration; a budget of 100 ends after the second, at 128."""
+    trainer = UniMaxTrainer(_config(builtin_encoder, tmp_path, "total_samples=100", "ppo.lr_schedule=linear"), quiet=True)
+    trainer.train()
+    assert trainer.samples == 128 and trainer.iteration == 2
+    assert load_checkpoint(tmp_path / "checkpoint.pt")["samples"] == 128

@@ -233,7 +233,8 @@ class UniMaxTrainer:
         with torch.no_grad():
             last_values = self.policy.value(self._policy_input(self.env.obs, update=False), self.z)
         self.buffer.compute_returns(last_values, self.cfg.ppo.gamma, self.cfg.ppo.lam)
-        self.ppo.set_progress(self.samples / self.cfg.total_samples)
+        # the last iteration may end past total_samples (whole rollouts): the schedule stops at 1
+        self.ppo.set_progress(min(1.0, self.samples / self.cfg.total_samples))
         t1 = time.time()
         ppo_stats = self.ppo.update(self.buffer, generator=self.generator)
         disc_stats = self.update_discriminator()
