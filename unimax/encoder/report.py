@@ -64,7 +64,7 @@ def build_metrics(data: WindowDataset, result: TrainResult, cfg: EncoderConfig) 
         "identical_clips_merged": bool(cfg.train.merge_identical_clips and groups),
     }
     m["cosines_all"] = diag.cosine_stats(centers)
-    m["cosines"] = diag.cosine_stats(centers, groups)
+    m["cosines"] = diag.cosine_stats(centers[distinct])  # one center per distinct clip: ETF = -1/(distinct - 1)
     m["uniformity_all"] = diag.uniformity(centers, uc.samples_per_center, uc.repeats, uc.seed)
     m["uniformity"] = diag.uniformity(centers[distinct], uc.samples_per_center, uc.repeats, uc.seed)
     m["uniformity"]["classes"] = distinct
@@ -91,7 +91,7 @@ def build_metrics(data: WindowDataset, result: TrainResult, cfg: EncoderConfig) 
         a["training_accuracy"] = a["accuracy_duplicates_merged"] if m["identical_clips_merged"] else a["accuracy"]
         w = torch.nn.functional.normalize(result.model.head.weight.detach(), dim=-1)
         m["head_center_alignment"] = float((w * centers).sum(1).mean())  # NC3: classifier rows ∥ centers
-        m["head_weight_cosines"] = diag.cosine_stats(w, groups)
+        m["head_weight_cosines"] = diag.cosine_stats(w[distinct])
         m["duplicate_head_cosines"] = [float(w[g[0]] @ w[g[1]]) for g in groups]
 
     neighbours = {}

@@ -144,7 +144,7 @@ def _snapshot(epoch: int, objective: _Objective, encode: _Encoded, data: WindowD
     row = {"epoch": epoch, "seconds": time.perf_counter() - t0, "loss": float(loss), "nc1": diag.nc1(z, data.labels, n)}
     if logits is not None:
         row["accuracy"] = float((logits.argmax(1) == labels).double().mean())
-    cos = diag.cosine_stats(centers, data.duplicate_groups)
+    cos = diag.cosine_stats(centers[distinct])
     row.update(cos_mean=cos["mean"], cos_std=cos["std"], cos_max=cos["max"])
     # the same sphere points at every snapshot, so the curve shows the centers moving, not sampling noise
     counts_all = diag.assign_counts(centers, points[: spc * n])

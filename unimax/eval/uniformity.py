@@ -37,7 +37,7 @@ def run_uniformity(space: SkillSpace, cfg: UniformityConfig, seed: int = 1234, l
         "duplicate_groups": [[art.clip_names[i] for i in g] for g in groups],
         "uniformity": diag.uniformity(centers[distinct], cfg.samples_per_center, cfg.repeats, seed),
         "uniformity_all": diag.uniformity(centers, cfg.samples_per_center, cfg.repeats, seed),
-        "cosines": diag.cosine_stats(centers, groups),
+        "cosines": diag.cosine_stats(centers[distinct]),
         "encoder_summary": dict(art.summary),
         "clip_names": list(art.clip_names),
     }
