@@ -123,6 +123,8 @@ def test_snapshots_and_judging_under_the_final_discriminator(builtin_encoder, tm
     assert rows[1]["style_reward"] == rows[2]["style_reward"]
     assert rows[0]["style_reward"] != rows[2]["style_reward"]
     assert all(torch.isfinite(torch.tensor(r["style_reward"])) for r in rows)
+    mean_actions = judge_policies(tmp_path, [str(tmp_path)], iterations=1, deterministic=True)[0]
+    assert mean_actions["deterministic"] and mean_actions["style_reward"] != rows[2]["style_reward"]
 
 
 def test_a_budget_that_is_not_whole_rollouts_ends_cleanly(builtin_encoder, tmp_path):

@@ -30,8 +30,12 @@ def _checkpoint_file(path: str | Path) -> Path:
     return path / "checkpoint.pt" if path.is_dir() else path
 
 
-def judge_policies(run: str | Path, policies: list[str], iterations: int = 4, quiet: bool = True) -> list[dict]:
-    """Mean style reward per step and episode length of each policy, all scored by ``run``'s discriminator."""
+def judge_policies(run: str | Path, policies: list[str], iterations: int = 4, deterministic: bool = False, quiet: bool = True) -> list[dict]:
+    """Mean style reward per step and episode length of each policy, all scored by ``run``'s discriminator.
+
+    ``deterministic`` acts with each policy's mean action (its std set to e^-20), which
+    compares what the policies learned apart from how much exploration noise they carry.
+    """
     from unimax.learning.unimax_trainer import UniMaxTrainer
 
     final = load_checkpoint(_checkpoint_file(run))
@@ -46,6 +50,9 @@ def judge_policies(run: str | Path, policies: list[str], iterations: int = 4, qu
                 raise ValueError(f"{spec} was trained on another dataset than {run}")
             trainer.policy.load_state_dict(state["ppo"]["policy"])
         trainer.disc.load_state_dict(final["disc"])
+        if deterministic:
+            with torch.no_grad():
+                trainer.policy.log_std.fill_(-20.0)
         rewards, lengths = [], []
         for _ in range(iterations):
             trainer.collect(update_normalizer=spec == INITIAL)  # the untrained policy learns its statistics as in training
@@ -59,6 +66,7 @@ def judge_policies(run: str | Path, policies: list[str], iterations: int = 4, qu
             "style_reward": float(torch.stack(rewards).mean()),
             "episode_length": float(torch.tensor(lengths).mean()) if lengths else float("nan"),
             "episodes": len(lengths),
+            "deterministic": deterministic,
         })
     return rows
 
@@ -68,12 +76,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("run", help="training run folder (its checkpoint.pt supplies the discriminator and config)")
     p.add_argument("--policies", nargs="+", default=None, help=f"checkpoints or snapshots to score; '{INITIAL}' = the untrained policy (default: {INITIAL}, the snapshots, the run)")
     p.add_argument("--iterations", type=int, default=4, help="rollouts of `horizon` steps in every environment per policy")
+    p.add_argument("--deterministic", action="store_true", help="mean actions instead of sampled ones (as in training)")
     p.set_defaults(func=run_judge)
 
 
 def run_judge(args: argparse.Namespace) -> int:
     policies = args.policies or [INITIAL, *sorted(str(p) for p in (Path(args.run) / "snapshots").glob("*.pt")), args.run]
-    rows = judge_policies(args.run, policies, iterations=args.iterations)
+    rows = judge_policies(args.run, policies, iterations=args.iterations, deterministic=args.deterministic)
     print("| policy | trained samples | style reward (final D) | episode length | episodes |\n|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['policy']} | {r['trained_samples']:,} | {r['style_reward']:.4f} | {r['episode_length']:.1f} | {r['episodes']} |")
