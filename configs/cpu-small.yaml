@@ -3,7 +3,7 @@
 motions: ""            # "" = the built-in clips (unimax/motion/builtin)
 encoder: runs/encoder_builtin
 out: runs/unimax_cpu_small
-total_samples: 8_000_000
+total_samples: 20_000_000   # more than an hour makes (11.4M on one core): stop with time_limit_minutes
 horizon: 32
 seed: 0
 torch_threads: 2
@@ -33,8 +33,7 @@ networks:
   critic_hidden: [256, 128]
   disc_hidden: [256, 128]
   # CALM fixes log-std at -2.9 for billions of samples; on a CPU budget a learned std from
-  # exp(-1.6) = 0.2 explores enough to learn balance: episode length 14 -> 3x+ within an hour
-  # (fixed -2.9: 19 -> 26 in the same 1.1M samples; see issue 5's note)
+  # exp(-1.6) = 0.2 learns balance about twice as fast per sample (issue 5's note)
   log_std: -1.6
   learn_log_std: true
 skills:
@@ -42,7 +41,9 @@ skills:
   kappa: 50.0
   stage_length: 0.5
 disc:
-  learning_rate: 0.0001
+  # 2e-5 (CALM's rate): a discriminator that wins less quickly leaves a more informative
+  # reward; at 1e-4 episodes were 40 steps long after 6M samples, at 2e-5 51 after 5M
+  learning_rate: 0.00002
   batch_size: 1024
   mini_batches: 2
   replay_capacity: 50000
