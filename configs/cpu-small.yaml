@@ -42,7 +42,7 @@ skills:
   stage_length: 0.5
 disc:
   # 2e-5 (CALM's rate): a discriminator that wins less quickly leaves a more informative
-  # reward; at 1e-4 episodes were 40 steps long after 6M samples, at 2e-5 51 after 5M
+  # reward; at 1e-4 episodes were 39.6 steps long after 6M samples, at 2e-5 54.4
   learning_rate: 0.00002
   batch_size: 1024
   mini_batches: 2
