@@ -188,9 +188,10 @@ def distinct_classes(num_classes: int, groups: list[list[int]]) -> list[int]:
 
 def canonical_labels(labels: Tensor, groups: list[list[int]]) -> Tensor:
     """Clip ids with every member of a duplicate group replaced by the group's first clip."""
-    canonical = torch.arange(int(labels.max()) + 1 if labels.numel() else 0)
+    size = max([int(labels.max()) + 1 if labels.numel() else 0, *(max(g) + 1 for g in groups)])
+    canonical = torch.arange(size)
     for g in groups:
-        canonical[sorted(g)] = min(g)
+        canonical[list(g)] = min(g)
     return canonical[labels]
 
 
@@ -204,15 +205,12 @@ def accuracy_breakdown(pred: Tensor, labels: Tensor, num_classes: int, groups: l
     counts = torch.bincount(labels, minlength=num_classes)
     correct = pred == labels
     in_dup = torch.zeros(num_classes, dtype=torch.bool)
-    canonical = torch.arange(num_classes)
     lost = 0
     for g in groups:
-        g = sorted(g)
-        in_dup[g] = True
-        canonical[g] = g[0]
-        lost += int(counts[g].sum() - counts[g].max())
+        in_dup[list(g)] = True
+        lost += int(counts[list(g)].sum() - counts[list(g)].max())
     keep = ~in_dup[labels]
-    merged = canonical[pred] == canonical[labels]
+    merged = canonical_labels(pred, groups) == canonical_labels(labels, groups)
     total = labels.numel()
     return {
         "accuracy": float(correct.double().mean()),

@@ -190,11 +190,11 @@ def format_comparison(runs: list[dict[str, Any]]) -> str:
     for m in runs:
         u, ua, c = m["uniformity"], m["uniformity_all"], m["cosines"]
         acc = m.get("accuracy", m.get("accuracy_nearest_center"))
-        acc_value = acc.get("training_accuracy", acc["accuracy"]) if acc else None
+        acc_value = acc.get("training_accuracy", acc["accuracy"]) if acc else None  # nearest-center runs have no training accuracy
         nc1 = f"{m['nc1']:.3g}" if "nc1" in m else "-"
         rows.append(
             f"| {m.get('label', m['method'])} | {u['n']} | {u['std']:.1f} | {u['var']:.0f} | {u['var_over_floor']:.2f} | {u['excess_cv']:.3f} | {ua['std']:.1f} | "
-            f"{c['mean']:+.4f} | {c['std']:.4f} | {c['max']:+.3f} | {c['min_angle_deg']:.1f}° | {nc1} | {_pct(acc_value) if acc else '-'} |"
+            f"{c['mean']:+.4f} | {c['std']:.4f} | {c['max']:+.3f} | {c['min_angle_deg']:.1f}° | {nc1} | {_pct(acc_value)} |"
         )
     if runs:
         u, ua, c = runs[0]["uniformity"], runs[0]["uniformity_all"], runs[0]["cosines"]

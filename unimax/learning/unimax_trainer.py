@@ -252,12 +252,22 @@ class UniMaxTrainer:
         }
 
     # ------------------------------------------------------------------ checkpoints
-    def state_dict(self) -> dict[str, Any]:
+    def _run_identity(self) -> dict[str, Any]:
+        """What every checkpoint and snapshot of this run carries: format, config, progress, skills, dataset."""
         return {
             "format": "unimax.trainer/1",
             "config": dataclasses.asdict(self.cfg),
             "samples": self.samples,
             "iteration": self.iteration,
+            "centers": self.artifact.centers.clone(),
+            "clip_names": list(self.lib.clip_names),
+            "dataset_hash": self.lib.dataset_hash(),
+            "character": self.character.name,
+        }
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            **self._run_identity(),
             "sim_failures": self.sim_failures,
             "ppo": self.ppo.state_dict(),
             "disc": self.disc.state_dict(),
@@ -268,10 +278,6 @@ class UniMaxTrainer:
             "use_center": self.use_center.clone(),
             "episode_steps": self.episode_steps.clone(),
             "rng": rng_state({"trainer": self.generator, "env": self.env.generator}),
-            "centers": self.artifact.centers.clone(),
-            "clip_names": list(self.lib.clip_names),
-            "dataset_hash": self.lib.dataset_hash(),
-            "character": self.character.name,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -295,18 +301,7 @@ class UniMaxTrainer:
 
     def save_snapshot(self) -> Path:
         """The policy alone (no optimizer, replay or environments), kept for :mod:`unimax.learning.judge` and evaluation."""
-        state = {
-            "format": "unimax.trainer/1",
-            "snapshot": True,
-            "config": dataclasses.asdict(self.cfg),
-            "samples": self.samples,
-            "iteration": self.iteration,
-            "ppo": {"policy": self.policy.state_dict()},
-            "centers": self.artifact.centers.clone(),
-            "clip_names": list(self.lib.clip_names),
-            "dataset_hash": self.lib.dataset_hash(),
-            "character": self.character.name,
-        }
+        state = {**self._run_identity(), "snapshot": True, "ppo": {"policy": self.policy.state_dict()}}
         return save_checkpoint(self.out / "snapshots" / f"iter_{self.iteration:06d}.pt", state)
 
     # ------------------------------------------------------------------ the run

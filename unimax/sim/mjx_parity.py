@@ -14,9 +14,9 @@ two agree to 0.003 mm in the air. Two differences cause it, both in MJX internal
    bound of ``forcerange``; MJX always adds its ``-kv``. The replacement removes those
    terms again.
 
-With both installed, float64 MJX equals MuJoCo to 1e-4 mm over 30 control steps from
-every tested reference state; in float32 the remaining differences come from contacts
-that start one physics step apart at near-zero distance.
+With both installed, float64 MJX follows MuJoCo within 0.41 mm over 30 control steps
+from every tested reference state (three of four to 1e-4 mm); in float32 the remaining
+differences come from contacts that start one physics step apart at near-zero distance.
 
 Both replace functions in ``mujoco.mjx._src`` (private API), process-wide, and must be
 installed before the first ``mjx.step`` is traced. :func:`install` checks that the
