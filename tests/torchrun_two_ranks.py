@@ -21,4 +21,6 @@ changed = any(not torch.equal(a, b) for a, b in zip(before, trainer.policy.param
 # the ranks saw different rollouts, yet hold identical networks and normalizers
 same = dist_utils.all_equal(trainer.policy) and dist_utils.all_equal(trainer.disc)
 print(f"rank {trainer.rank}: parameters changed {changed}, identical across ranks {same}", flush=True)
+trainer.env.close()
+dist_utils.shutdown()  # exiting with gloo's threads alive can abort the process ("terminate called ...")
 sys.exit(0 if (changed and same) else 1)

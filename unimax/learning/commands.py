@@ -19,9 +19,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run_train(args: argparse.Namespace) -> int:
+    from unimax.learning import distributed as dist_utils
     from unimax.learning.unimax_trainer import train_from_config
 
     cfg = load_config(UniMaxConfig, args.preset, args.overrides)
-    trainer = train_from_config(cfg, resume=args.resume, quiet=args.quiet, max_iterations=args.max_iterations)
+    try:
+        trainer = train_from_config(cfg, resume=args.resume, quiet=args.quiet, max_iterations=args.max_iterations)
+        trainer.env.close()
+    finally:
+        dist_utils.shutdown()
     print(f"checkpoint: {trainer.out / 'checkpoint.pt'}  samples: {trainer.samples}  iterations: {trainer.iteration}")
     return 0

@@ -32,6 +32,13 @@ def init_from_environment() -> bool:
     return True
 
 
+def shutdown() -> None:
+    """Leave the process group (after a barrier), so no rank exits while gloo's threads still run."""
+    if dist.is_available() and dist.is_initialized():
+        dist.barrier()
+        dist.destroy_process_group()
+
+
 def broadcast_module(module: nn.Module, src: int = 0) -> None:
     """Copy rank ``src``'s parameters and buffers to every process."""
     if world_size() == 1:
