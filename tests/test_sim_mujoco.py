@@ -149,6 +149,37 @@ def test_ground_contact_matches_mujoco_contact_list(warrior):
         np.testing.assert_array_equal(f.contact[i].numpy(), touching[warrior.body_ids])
 
 
+def test_sensors_off_during_substeps_changes_nothing(warrior):
+    """The backend switches the sensors off for the substeps: states and sensor values stay
+    bit-identical to plain ``mujoco.batch`` stepping with them on, bodies on the floor included."""
+    n = 4
+    sim = MujocoBatchSim(warrior, n, threads=1)
+    s = random_state(warrior, n, seed=5, speed=0.5)
+    s["root_pos"][:, 2] = 0.4
+    sim.set_state(None, **s)
+    ref = mujoco.batch.Batch(sim.model, nsim=n, nthread=1)
+    ref.bind("qpos")[:] = sim.qpos.numpy()
+    ref.bind("qvel")[:] = sim.qvel.numpy()
+    ref.bind("ctrl")[:] = sim.batch.bind("ctrl")
+    ref_sensors, ref_xpos = ref.bind("sensordata"), ref.bind("xpos")  # bound before the first call: derived fields fill from then on
+    ref.forward()
+    g = torch.Generator().manual_seed(1)
+    vel = int(mujoco.mjtStage.mjSTAGE_VEL)
+    touched = 0
+    for _ in range(15):
+        targets = torch.randn(n, warrior.num_dofs, generator=g, dtype=torch.float64) * 0.3
+        sim.set_pd_targets(targets)
+        ref.bind("ctrl")[:] = targets.numpy()
+        sim.step(4)
+        ref.step(nstep=4, stage=vel)
+        np.testing.assert_array_equal(sim.qpos.numpy(), ref.bind("qpos"))
+        np.testing.assert_array_equal(sim.batch.bind("sensordata"), ref_sensors)
+        np.testing.assert_array_equal(sim.batch.bind("xpos"), ref_xpos)
+        touched += int(sim.state().contact.sum())
+    assert touched > 0, "test setup: something must touch the ground"
+    assert not (sim.batch.expand("opt.disableflags") & int(mujoco.mjtDisableBit.mjDSBL_SENSOR)).any(), "sensors must be on between steps"
+
+
 def test_blown_up_simulation_is_reset_and_counted_others_unaffected(warrior):
     n = 4
     s = random_state(warrior, n, seed=5, speed=0.5)

@@ -9,6 +9,8 @@ against MuJoCo's own ``mj_kinematics``.
 from __future__ import annotations
 
 import math
+import weakref
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -23,38 +25,84 @@ def _axes(character: Character, dtype: torch.dtype, device: torch.device | str) 
     return [torch.tensor(np.asarray(j.axes), dtype=dtype, device=device) for j in character.joints]
 
 
+@dataclass(frozen=True)
+class _Plan:
+    """A character's kinematic tree laid out for batched tensor ops (built once per character).
+
+    Per-body Python loops cost one small tensor op per body and hinge; grouping the
+    hinges by slot and the bodies by depth makes the cost a few ops per tree level.
+    """
+
+    hinge_axes: np.ndarray  # (D, 3) every hinge's axis, in DoF order
+    hinge_slots: np.ndarray  # (K, B) DoF of body b's k-th hinge, or D (the identity) where it has fewer
+    levels: tuple[tuple[np.ndarray, np.ndarray], ...]  # (bodies, their parents) per depth 1, 2, ...
+    offsets: np.ndarray  # (B, 3) body origins in their parents' frames
+
+
+_PLANS: "weakref.WeakKeyDictionary[Character, _Plan]" = weakref.WeakKeyDictionary()
+
+
+def _plan(character: Character) -> _Plan:
+    plan = _PLANS.get(character)
+    if plan is None:
+        d, b = character.num_dofs, len(character.body_names)
+        axes = np.zeros((d, 3))
+        slots = np.full((max([j.dof_count for j in character.joints], default=1), b), d, dtype=np.int64)
+        for joint in character.joints:
+            axes[joint.dof_start : joint.dof_start + joint.dof_count] = np.asarray(joint.axes)
+            slots[: joint.dof_count, joint.body_index] = np.arange(joint.dof_start, joint.dof_start + joint.dof_count)
+        parents = np.asarray(character.parent_indices)
+        if parents[0] != -1 or np.any(parents[1:] < 0) or np.any(parents[1:] >= np.arange(1, b)):
+            raise ValueError(f"{character.name}: bodies must be in tree order with the root first, got parents {parents.tolist()}")
+        depth = np.zeros(b, dtype=np.int64)
+        for i in range(1, b):
+            depth[i] = depth[parents[i]] + 1
+        levels = tuple((np.flatnonzero(depth == k), parents[depth == k]) for k in range(1, int(depth.max(initial=0)) + 1))
+        plan = _PLANS[character] = _Plan(axes, slots, levels, np.array(character.local_offsets, dtype=np.float64))
+    return plan
+
+
 def local_rotations_from_dofs(character: Character, dof_pos: Tensor) -> Tensor:
     """Local rotation (xyzw) of every body for joint angles ``dof_pos`` (..., D) → (..., B, 4).
 
-    The root's entry is the identity; bodies without a joint (e.g. the sword) too.
+    The root's entry is the identity; bodies without a joint (e.g. the sword) too. All
+    hinges are turned into quaternions at once, then each body composes its hinges in
+    order (``Rx Ry Rz``), padded with identities: the products are exactly those of a
+    loop over the joints.
     """
-    batch = dof_pos.shape[:-1]
-    out = torch.zeros(batch + (len(character.body_names), 4), dtype=dof_pos.dtype, device=dof_pos.device)
-    out[..., 3] = 1.0
-    for joint, axes in zip(character.joints, _axes(character, dof_pos.dtype, dof_pos.device)):
-        q = None
-        for k in range(joint.dof_count):
-            angle = dof_pos[..., joint.dof_start + k]
-            qk = rot.quat_from_axis_angle(axes[k].expand(batch + (3,)), angle)
-            q = qk if q is None else rot.quat_mul(q, qk)
-        out[..., joint.body_index, :] = q
-    return out
+    plan = _plan(character)
+    axes = torch.as_tensor(plan.hinge_axes, dtype=dof_pos.dtype, device=dof_pos.device)
+    hinges = rot.quat_from_axis_angle(axes.expand(dof_pos.shape + (3,)), dof_pos)  # (..., D, 4)
+    identity = torch.zeros(dof_pos.shape[:-1] + (1, 4), dtype=dof_pos.dtype, device=dof_pos.device)
+    identity[..., 3] = 1.0
+    hinges = torch.cat([hinges, identity], dim=-2)
+    slots = torch.as_tensor(plan.hinge_slots, device=dof_pos.device)
+    q = hinges[..., slots[0], :]
+    for k in range(1, slots.shape[0]):
+        q = rot.quat_mul(q, hinges[..., slots[k], :])
+    return q
 
 
 def forward_kinematics(character: Character, root_pos: Tensor, root_rot: Tensor, dof_pos: Tensor) -> tuple[Tensor, Tensor]:
-    """World body positions (..., B, 3) and rotations (..., B, 4) from the root pose and joint angles."""
+    """World body positions (..., B, 3) and rotations (..., B, 4) from the root pose and joint angles.
+
+    One level of the tree at a time: every body of a level is placed from its parent in one op.
+    """
+    plan = _plan(character)
     local = local_rotations_from_dofs(character, dof_pos)
-    offsets = torch.tensor(character.local_offsets, dtype=dof_pos.dtype, device=dof_pos.device)
-    pos: list[Tensor] = []
-    quat: list[Tensor] = []
-    for i, parent in enumerate(character.parent_indices.tolist()):
-        if parent < 0:
-            pos.append(root_pos)
-            quat.append(rot.quat_normalize(root_rot))
-        else:
-            pos.append(pos[parent] + rot.quat_rotate(quat[parent], offsets[i].expand_as(root_pos)))
-            quat.append(rot.quat_mul(quat[parent], local[..., i, :]))
-    return torch.stack(pos, dim=-2), torch.stack(quat, dim=-2)
+    offsets = torch.as_tensor(plan.offsets, dtype=dof_pos.dtype, device=dof_pos.device)
+    batch, b = root_pos.shape[:-1], local.shape[-2]
+    pos = torch.empty(batch + (b, 3), dtype=root_pos.dtype, device=root_pos.device)
+    quat = torch.empty(batch + (b, 4), dtype=root_rot.dtype, device=root_rot.device)
+    pos[..., 0, :] = root_pos
+    quat[..., 0, :] = rot.quat_normalize(root_rot)
+    for bodies_np, parents_np in plan.levels:
+        bodies = torch.as_tensor(bodies_np, device=root_pos.device)
+        parents = torch.as_tensor(parents_np, device=root_pos.device)
+        parent_rot = quat[..., parents, :]
+        pos[..., bodies, :] = pos[..., parents, :] + rot.quat_rotate(parent_rot, offsets[bodies].expand(batch + (bodies.numel(), 3)))
+        quat[..., bodies, :] = rot.quat_mul(parent_rot, local[..., bodies, :])
+    return pos, quat
 
 
 def _range_violation(angles: Tensor, lower: Tensor, upper: Tensor) -> Tensor:
