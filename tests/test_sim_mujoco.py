@@ -149,9 +149,9 @@ def test_ground_contact_matches_mujoco_contact_list(warrior):
         np.testing.assert_array_equal(f.contact[i].numpy(), touching[warrior.body_ids])
 
 
-def test_sensors_off_during_substeps_changes_nothing(warrior):
-    """The backend switches the sensors off for the substeps: states and sensor values stay
-    bit-identical to plain ``mujoco.batch`` stepping with them on, bodies on the floor included."""
+def test_stepping_is_plain_mujoco_batch_bit_for_bit(warrior):
+    """States, sensor values and body positions after each step are bit-identical to plain
+    ``mujoco.batch`` stepping of the same model with the final velocity stage, bodies on the floor included."""
     n = 4
     sim = MujocoBatchSim(warrior, n, threads=1)
     s = random_state(warrior, n, seed=5, speed=0.5)
@@ -177,7 +177,6 @@ def test_sensors_off_during_substeps_changes_nothing(warrior):
         np.testing.assert_array_equal(sim.batch.bind("xpos"), ref_xpos)
         touched += int(sim.state().contact.sum())
     assert touched > 0, "test setup: something must touch the ground"
-    assert not (sim.batch.expand("opt.disableflags") & int(mujoco.mjtDisableBit.mjDSBL_SENSOR)).any(), "sensors must be on between steps"
 
 
 def test_blown_up_simulation_is_reset_and_counted_others_unaffected(warrior):

@@ -14,7 +14,12 @@ from tqdm import tqdm
 
 
 class RunLog:
-    def __init__(self, out_dir: str | Path, total_samples: int, initial_samples: int = 0, tensorboard: bool = True, quiet: bool = False) -> None:
+    def __init__(
+        self, out_dir: str | Path, total_samples: int, initial_samples: int = 0, tensorboard: bool = True, quiet: bool = False, deadline: float | None = None
+    ) -> None:
+        """``deadline`` (a ``time.time()``): the run also stops then, so the bar shows ``time_left``
+        as the sooner of the deadline and the sample budget at the current rate (tqdm's own ETA
+        only knows the sample budget)."""
         self.out_dir = Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self._text = open(self.out_dir / "train.log", "a", buffering=1)
@@ -35,6 +40,8 @@ class RunLog:
         self._bar = tqdm(total=total_samples, initial=initial_samples, unit="samples", unit_scale=True, dynamic_ncols=True, disable=quiet, smoothing=0.1)
         self._t0 = time.time()
         self._s0 = initial_samples
+        self._total = total_samples
+        self._deadline = deadline
 
     def text(self, line: str) -> None:
         self._text.write(f"{time.strftime('%Y-%m-%d %H:%M:%S')} {line}\n")
@@ -68,7 +75,12 @@ class RunLog:
         self._bar.n = samples_now
         elapsed = max(time.time() - self._t0, 1e-9)
         rate = (samples_now - self._s0) / elapsed
-        self._bar.set_postfix({"sps": f"{rate:,.0f}", **{k: f"{v:.3g}" for k, v in postfix.items()}}, refresh=False)
+        extra = {}
+        if self._deadline is not None:
+            by_samples = (self._total - samples_now) / rate if rate > 0 else float("inf")
+            left = max(0.0, min(self._deadline - time.time(), by_samples))
+            extra["time_left"] = f"{int(left // 60)}:{int(left % 60):02d}"
+        self._bar.set_postfix({"sps": f"{rate:,.0f}", **extra, **{k: f"{v:.3g}" for k, v in postfix.items()}}, refresh=False)
         self._bar.refresh()
 
     def close(self) -> None:

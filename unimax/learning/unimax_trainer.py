@@ -309,11 +309,14 @@ class UniMaxTrainer:
         """Train until ``total_samples`` (or ``max_iterations`` more iterations); checkpoint atomically."""
         cfg = self.cfg
         self.out.mkdir(parents=True, exist_ok=True)
-        log = RunLog(self.out if self.rank == 0 else self.out / f"rank{self.rank}", cfg.total_samples, self.samples, quiet=self.quiet or self.rank > 0)
+        deadline = time.time() + 60.0 * cfg.time_limit_minutes if cfg.time_limit_minutes > 0 else float("inf")
+        log = RunLog(
+            self.out if self.rank == 0 else self.out / f"rank{self.rank}", cfg.total_samples, self.samples, quiet=self.quiet or self.rank > 0,
+            deadline=deadline if cfg.time_limit_minutes > 0 else None,
+        )
         log.text(f"start: iteration {self.iteration}, samples {self.samples}, envs {self.env.num_envs}, clips {self.lib.num_clips}")
         last: dict[str, float] = {}
         done_iterations = 0
-        deadline = time.time() + 60.0 * cfg.time_limit_minutes if cfg.time_limit_minutes > 0 else float("inf")
         try:
             while self.samples < cfg.total_samples and (max_iterations is None or done_iterations < max_iterations) and time.time() < deadline:
                 stats = self.iterate()

@@ -8,15 +8,11 @@ step, numpy for the few rows of a reset, where per-call overhead dominates).
 Two facts of ``mujoco.batch`` shape this module:
 
 - derived fields (``xpos``, ``cvel``, ``sensordata``...) are computed during a step
-  for the state *before* its last substep. A ``forward(stage=mjSTAGE_VEL)`` after the
-  substeps computes the position and velocity stages at the new state, so what
-  :meth:`state` reports all belongs to one instant. The ground sensors are switched off
-  (``mjDSBL_SENSOR``, a per-simulation option) during the substeps, whose sensor
-  values nobody reads, and on for that final stage: bit-identical results. On MuJoCo
-  4.1, 1024 warriors, 2 threads: raw 4 substeps 1.00, + final stage 1.10, + sensors in
-  every substep 1.16, sensors only in the final stage 1.145. ``persistent=True``
-  batches, which reuse the final stages in the next step, were no faster here and
-  take ~250 KB per simulation.
+  for the state *before* its last substep. ``step(..., stage=mjSTAGE_VEL)`` computes
+  the position and velocity stages at the new state, so what :meth:`state` reports
+  all belongs to one instant (with the ground sensors about 12% of the physics cost
+  of 4 substeps; ``persistent=True`` batches, which reuse those stages, were no faster
+  here and take ~250 KB per simulation).
 - ``cvel`` is a spatial velocity [angular; linear] expressed at the subtree centre of
   mass of the body's kinematic tree (``subtree_com[body_rootid]``) with world axes.
   The linear velocity of a body's origin is ``v + w x (xpos - subtree_com[root])``.
@@ -40,7 +36,6 @@ from unimax.sim.model import build_sim_model, ground_sensor_columns
 
 _STAGE_VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
 _STAGE_NONE = int(mujoco.mjtStage.mjSTAGE_NONE)
-_SENSORS_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 
 
 def _f64(x) -> np.ndarray:
@@ -109,10 +104,6 @@ class MujocoBatchSim:
         m = self.model
         self._needs_full_reset = bool(m.na or m.nmocap or m.neq or m.nuserdata or m.nplugin or getattr(m, "nhistory", 0))
         self._restart_fields = [b.bind(f) for f in ("time", "qacc_warmstart", "qfrc_applied", "xfrc_applied")]
-        # sensors are read only after the final stage of a step: off during the substeps
-        self._disable_flags = b.expand("opt.disableflags") if m.nsensor else None
-        self._flags_on = None if self._disable_flags is None else self._disable_flags.copy()
-        self._flags_off = None if self._flags_on is None else self._flags_on | _SENSORS_OFF
 
         ids = character.body_ids
         if not np.array_equal(ids, np.arange(ids[0], ids[0] + len(ids))):
@@ -217,20 +208,15 @@ class MujocoBatchSim:
 
     # ------------------------------------------------------------------ step
     def step(self, substeps: int) -> Tensor:
-        failed_ids: list[np.ndarray] = []
-        if self._disable_flags is None:
-            self._call(failed_ids, self.batch.step, nstep=int(substeps), stage=_STAGE_VEL)
-        else:
-            self._disable_flags[:] = self._flags_off
-            try:
-                self._call(failed_ids, self.batch.step, nstep=int(substeps), stage=_STAGE_NONE)
-            finally:
-                self._disable_flags[:] = self._flags_on
-            self._call(failed_ids, self.batch.forward, stage=_STAGE_VEL)
+        failed_ids: np.ndarray | None = None
+        try:
+            self.batch.step(nstep=int(substeps), stage=_STAGE_VEL)
+        except mujoco.batch.SimulationError as err:  # those simulations kept their previous state
+            failed_ids = np.asarray(err.ids, dtype=np.int64)
         # max() propagates NaN, and "not <=" is True for NaN: one pass catches non-finite and huge.
         ok = (np.abs(self._qpos_np).max(axis=1) <= self.state_limit) & (np.abs(self._qvel_np).max(axis=1) <= self.state_limit)
-        for ids in failed_ids:
-            ok[ids] = False
+        if failed_ids is not None:
+            ok[failed_ids] = False
         self._failed = torch.from_numpy(~ok)
         self._refresh()
         if not ok.all():
@@ -238,14 +224,6 @@ class MujocoBatchSim:
             self.num_failures += int(bad.numel())
             self._reset_to_fallback(bad)
         return self._failed
-
-    @staticmethod
-    def _call(failed_ids: list[np.ndarray], fn, **kwargs) -> None:
-        """Run a batch call; simulations that raise keep their previous state and are collected."""
-        try:
-            fn(**kwargs)
-        except mujoco.batch.SimulationError as err:
-            failed_ids.append(np.asarray(err.ids, dtype=np.int64))
 
     def _reset_to_fallback(self, ids: Tensor) -> None:
         q = self._fallback_qpos.expand(ids.numel(), -1)
