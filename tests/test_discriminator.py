@@ -129,6 +129,22 @@ def test_history_shapes_and_shared_per_frame_normalization():
         disc(flat, torch.randn(100, 3))
 
 
+def test_progress_input_is_added_after_normalization_and_kept_out_of_the_statistics():
+    """[frames | φ] samples: the input is normalize(frames) + φ, and φ never moves the normalizer."""
+    disc = ConditionalDiscriminator(frame_dim=3, latent_dim=2, num_frames=2, hidden=(8,), progress_input=True)
+    assert disc.sample_dim == 12 and disc.obs_dim == 6
+    g = torch.Generator().manual_seed(0)
+    frames = torch.randn(200, 6, generator=g) * torch.tensor([0.1, 1.0, 3.0] * 2) + 2.0
+    phi = torch.randn(200, 6, generator=g)
+    disc.update_normalizer(torch.cat([frames, phi], 1))
+    plain = ConditionalDiscriminator(frame_dim=3, latent_dim=2, num_frames=2, hidden=(8,))
+    plain.update_normalizer(frames)
+    assert torch.equal(disc.obs_normalizer.mean, plain.obs_normalizer.mean) and torch.equal(disc.obs_normalizer.var, plain.obs_normalizer.var)
+    assert torch.allclose(disc.preprocess(torch.cat([frames, phi], 1)), plain.preprocess(frames) + phi, atol=1e-6)
+    with pytest.raises(ValueError, match=r"\[frames \| encodings\]"):
+        disc.preprocess(frames)
+
+
 def test_discriminator_learns_to_use_z():
     """Same motion, matched vs mismatched z: D can only separate them by reading z."""
     torch.manual_seed(0)

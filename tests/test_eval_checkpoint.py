@@ -23,7 +23,7 @@ def lib(warrior):
     return MotionLib.from_path(BUILTIN, warrior)
 
 
-def write_checkpoint(path: Path, lib, centers: torch.Tensor, seed: int = 0) -> dict:
+def write_checkpoint(path: Path, lib, centers: torch.Tensor, seed: int = 0, progress_space: str = "normalized", legacy: bool = False) -> dict:
     """What ``UniMaxTrainer.state_dict`` stores, for the parts the evaluator reads."""
     from unimax.envs.observations import policy_observation_size
     from unimax.learning.checkpoint import save_checkpoint
@@ -31,7 +31,9 @@ def write_checkpoint(path: Path, lib, centers: torch.Tensor, seed: int = 0) -> d
     from unimax.learning.ppo import PPO
     from unimax.learning.unimax_config import UniMaxConfig
 
-    cfg = load_config(UniMaxConfig, None, ["networks.actor_hidden=[32]", "networks.critic_hidden=[32]", "skills.stage_length=0.5"])
+    cfg = load_config(
+        UniMaxConfig, None, ["networks.actor_hidden=[32]", "networks.critic_hidden=[32]", "skills.stage_length=0.5", f"skills.progress_space={progress_space}"]
+    )
     torch.manual_seed(seed)
     net = ActorCritic(
         policy_observation_size(lib.character), lib.character.num_dofs, latent_dim=centers.shape[1], actor_hidden=[32], critic_hidden=[32],
@@ -49,13 +51,18 @@ def write_checkpoint(path: Path, lib, centers: torch.Tensor, seed: int = 0) -> d
         "dataset_hash": lib.dataset_hash(),
         "character": lib.character.name,
     }
+    if legacy:  # written before skills.progress_space existed (those runs added φ before normalizing)
+        del state["config"]["skills"]["progress_space"]
     save_checkpoint(path / "checkpoint.pt", state)
     return {"net": net, "cfg": cfg}
 
 
-def test_checkpoint_policy_matches_the_trained_actor(tmp_path, lib):
+@pytest.mark.parametrize("space,legacy", [("normalized", False), ("raw", False), ("raw", True)])
+def test_checkpoint_policy_matches_the_trained_actor(tmp_path, lib, space, legacy):
+    """The evaluator feeds the actor what training fed it: normalize(s) + φ, or normalize(s + φ)
+    for runs that chose (or, before the option, had) the raw space."""
     centers = torch.nn.functional.normalize(torch.randn(lib.num_clips, 8), dim=-1)
-    made = write_checkpoint(tmp_path, lib, centers)
+    made = write_checkpoint(tmp_path, lib, centers, progress_space=space, legacy=legacy)
     state = read_checkpoint(str(tmp_path))
     policy = CheckpointPolicy(state, lib.character)
     obs = torch.randn(3, made["net"].obs_dim)
@@ -63,8 +70,12 @@ def test_checkpoint_policy_matches_the_trained_actor(tmp_path, lib):
     clock = SkillClock(torch.tensor([0.2, 0.7, 5.0], dtype=torch.float64), lib.durations[[0, 1, 2]], torch.tensor([True, True, False]))
     from unimax.learning.progress_encoding import progress_embedded_state
 
-    s = progress_embedded_state(obs, clock.time, clock.duration, clock.use_progress, 0.5)
-    expected = made["net"].action_mean(made["net"].preprocess(s), z).clamp(-1, 1)
+    def embed(x):
+        return progress_embedded_state(x, clock.time, clock.duration, clock.use_progress, 0.5)
+
+    net = made["net"]
+    x = embed(net.preprocess(obs)) if space == "normalized" else net.preprocess(embed(obs))
+    expected = net.action_mean(x, z).clamp(-1, 1)
     assert torch.allclose(policy(obs, z, clock), expected, atol=1e-6)
     no_progress = SkillClock(clock.time, clock.duration, torch.zeros(3, dtype=torch.bool))
     assert not torch.allclose(policy(obs, z, no_progress), expected, atol=1e-4)  # the encoding reaches the actor

@@ -55,6 +55,9 @@ def read_checkpoint(spec: str) -> dict:
     if not isinstance(state, dict) or state.get("format") != TRAINER_FORMAT:
         got = state.get("format") if isinstance(state, dict) else type(state).__name__
         raise ValueError(f"{path}: not a UniMax training checkpoint (format {got!r}, expected {TRAINER_FORMAT!r})")
+    skills = state.get("config", {}).get("skills")
+    if isinstance(skills, dict):
+        skills.setdefault("progress_space", "raw")  # checkpoints from before the option added φ before normalizing
     return state
 
 
@@ -113,6 +116,7 @@ class CheckpointPolicy:
         self.net.eval()
         self.progress_encoding = bool(cfg["skills"]["progress_encoding"])
         self.stage_length = float(cfg["skills"]["stage_length"])
+        self.progress_normalized = cfg["skills"]["progress_space"] == "normalized"
         self.deterministic = deterministic
         self.generator = torch.Generator().manual_seed(int(seed))
 
@@ -120,10 +124,12 @@ class CheckpointPolicy:
     def __call__(self, obs: Tensor, z: Tensor, clock: SkillClock) -> Tensor:
         from unimax.learning.progress_encoding import progress_embedded_state
 
-        s = obs
-        if self.progress_encoding:
-            s = progress_embedded_state(obs, clock.time.clamp(min=0.0), clock.duration, clock.use_progress, self.stage_length)
-        x = self.net.preprocess(s, update=False)
+        def embed(s: Tensor) -> Tensor:
+            if not self.progress_encoding:
+                return s
+            return progress_embedded_state(s, clock.time.clamp(min=0.0), clock.duration, clock.use_progress, self.stage_length)
+
+        x = embed(self.net.preprocess(obs, update=False)) if self.progress_normalized else self.net.preprocess(embed(obs), update=False)
         return self.net.act(x, z, deterministic=self.deterministic, generator=self.generator).actions.clamp(-1.0, 1.0)
 
 

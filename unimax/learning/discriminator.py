@@ -38,6 +38,11 @@ class ConditionalDiscriminator(nn.Module):
     The per-frame running normalizer (shared by all frames of the history, as in CALM)
     is updated only by :meth:`update_normalizer`, so the loss and the reward see fixed
     statistics within an update.
+
+    With ``progress_input`` a sample is ``[frames | φ]`` (2·F·D wide): the raw frames and
+    their motion-progress encodings, which are added *after* normalization,
+    ``normalize(s) + φ``, and stay out of the normalizer's statistics (see
+    :mod:`unimax.learning.progress_encoding`).
     """
 
     def __init__(
@@ -49,12 +54,15 @@ class ConditionalDiscriminator(nn.Module):
         activation: Activation = "relu",
         normalize_obs: bool = True,
         logit_init_scale: float = LOGIT_INIT_SCALE,
+        progress_input: bool = False,
     ) -> None:
         super().__init__()
         if frame_dim <= 0 or latent_dim < 0 or num_frames <= 0:
             raise ValueError(f"bad sizes: frame_dim={frame_dim}, latent_dim={latent_dim}, num_frames={num_frames}")
         self.frame_dim, self.latent_dim, self.num_frames = frame_dim, latent_dim, num_frames
         self.obs_dim = frame_dim * num_frames
+        self.progress_input = bool(progress_input)
+        self.sample_dim = self.obs_dim * (2 if self.progress_input else 1)  # width of a stored sample
         layers: list[nn.Module] = []
         sizes = [self.obs_dim + latent_dim, *hidden]
         for a, b in zip(sizes[:-1], sizes[1:]):
@@ -75,16 +83,26 @@ class ConditionalDiscriminator(nn.Module):
             f"(N, {self.obs_dim}), got {tuple(disc_obs.shape)}"
         )
 
+    def _split(self, disc_obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """(frames (N, F, D), their progress encodings (N, F, D) or None)."""
+        if not self.progress_input:
+            return self._frames(disc_obs), None
+        if disc_obs.dim() != 2 or disc_obs.shape[1] != self.sample_dim:
+            raise ValueError(f"discriminator samples with progress input must be (N, {self.sample_dim}) = [frames | encodings], got {tuple(disc_obs.shape)}")
+        return self._frames(disc_obs[:, : self.obs_dim]), self._frames(disc_obs[:, self.obs_dim :])
+
     def update_normalizer(self, disc_obs: torch.Tensor) -> None:
         """Fold observations (dataset or policy) into the per-frame statistics."""
         if self.obs_normalizer is not None:
-            self.obs_normalizer.update(self._frames(disc_obs).reshape(-1, self.frame_dim))
+            self.obs_normalizer.update(self._split(disc_obs)[0].reshape(-1, self.frame_dim))
 
     def preprocess(self, disc_obs: torch.Tensor) -> torch.Tensor:
-        """(N, F·D) normalized input; the gradient penalty is taken w.r.t. this tensor."""
-        frames = self._frames(disc_obs)
+        """(N, F·D) normalized input (+ progress encodings); the gradient penalty is taken w.r.t. this tensor."""
+        frames, progress = self._split(disc_obs)
         if self.obs_normalizer is not None:
             frames = self.obs_normalizer.normalize(frames)
+        if progress is not None:
+            frames = frames + progress
         return frames.reshape(-1, self.obs_dim)
 
     def logits_from_preprocessed(self, x: torch.Tensor, z: torch.Tensor) -> torch.Tensor:

@@ -43,6 +43,9 @@ def judge_policies(run: str | Path, policies: list[str], iterations: int = 4, de
             state = read_checkpoint(spec)
             if state.get("dataset_hash") != final["dataset_hash"]:
                 raise ValueError(f"{spec} was trained on another dataset than {run}")
+            space, run_space = state["config"]["skills"]["progress_space"], final["config"]["skills"]["progress_space"]
+            if space != run_space:
+                raise ValueError(f"{spec} adds its progress encoding in {space!r} space, {run} in {run_space!r}: the judge would feed it the wrong input")
             trainer.policy.load_state_dict(state["ppo"]["policy"])
         trainer.disc.load_state_dict(final["disc"])
         if deterministic:

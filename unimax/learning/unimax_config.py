@@ -29,6 +29,10 @@ class SkillConfig:
     kappa: float = 50.0
     progress_encoding: bool = True  # interval motion-progress encoding for center-conditioned envs
     stage_length: float = 0.5  # l, seconds per motion stage
+    # where φ is added: "normalized" = normalize(s) + φ (default); "raw" = normalize(s + φ), the
+    # literal s̃ = s + φ before the running normalizer, whose statistics φ then dominates on about
+    # 40% of the policy's and half of the discriminator's inputs (issue 5's note)
+    progress_space: str = "normalized"
 
 
 @dataclass
@@ -62,6 +66,8 @@ class UniMaxConfig:
     disc: DiscriminatorTrainConfig = field(default_factory=DiscriminatorTrainConfig)
 
     def __post_init__(self) -> None:
+        if self.skills.progress_space not in ("normalized", "raw"):
+            raise ConfigError(f"skills.progress_space must be 'normalized' or 'raw', got {self.skills.progress_space!r}")
         if not 0.0 <= self.skills.center_prob <= 1.0:
             raise ConfigError(f"skills.center_prob must be in [0, 1], got {self.skills.center_prob}")
         if self.horizon < 1 or self.total_samples < 1:

@@ -114,9 +114,12 @@ class UniMaxTrainer:
             activation=net.activation, log_std_init=net.log_std, learn_log_std=net.learn_log_std, normalize_values=net.normalize_values,
         )
         self.ppo = PPO(self.policy, cfg.ppo)
-        self.disc = ConditionalDiscriminator(self.env.disc_obs_size, e, num_frames=self.frames, hidden=net.disc_hidden, activation=net.activation)
+        self.progress_normalized = cfg.skills.progress_space == "normalized"
+        self.disc = ConditionalDiscriminator(
+            self.env.disc_obs_size, e, num_frames=self.frames, hidden=net.disc_hidden, activation=net.activation, progress_input=self.progress_normalized
+        )
         self.disc_optimizer = torch.optim.Adam(self.disc.parameters(), lr=cfg.disc.learning_rate)
-        disc_dim = self.frames * self.env.disc_obs_size
+        disc_dim = self.disc.sample_dim
         self.replay = PolicySampleReplay(cfg.disc.replay_capacity, disc_dim, e, keep_prob=cfg.disc.replay_keep_prob)
         self.buffer = RolloutBuffer(cfg.horizon, n, self.env.obs_size, self.env.num_actions, e, extras={"disc_obs": (disc_dim,)})
 
@@ -133,10 +136,19 @@ class UniMaxTrainer:
         self.episode_steps = torch.zeros(n, dtype=torch.long)
 
     # ------------------------------------------------------------------ rollout
-    def _policy_input(self, obs: Tensor, update: bool) -> Tensor:
-        """Progress-embedded, normalized policy input; ``update`` adds ``obs`` to the normalizer's statistics."""
-        s = self.skills.encode_state(obs, self.env.motion_times, self.env.clip_ids, self.use_center)
-        return self.policy.preprocess(s, update=update)
+    def _policy_input(self, obs: Tensor, times: Tensor, clips: Tensor, use_center: Tensor, update: bool) -> Tensor:
+        """Normalized, progress-embedded policy input; ``update`` adds ``obs`` to the normalizer's statistics."""
+        if self.progress_normalized:
+            return self.skills.encode_state(self.policy.preprocess(obs, update=update), times, clips, use_center)
+        return self.policy.preprocess(self.skills.encode_state(obs, times, clips, use_center), update=update)
+
+    def _disc_samples(self, frames: Tensor, frame_times: Tensor, clips: Tensor, use_center: Tensor) -> Tensor:
+        """Discriminator samples (N, disc.sample_dim) of histories (N, H, D): s + φ, or [s | φ] when φ is added after normalization."""
+        n = frames.shape[0]
+        if self.progress_normalized:
+            progress = self.skills.encode_frames(torch.zeros_like(frames), frame_times, clips, use_center)  # φ alone
+            return torch.cat([frames.reshape(n, -1), progress.reshape(n, -1)], dim=1)
+        return self.skills.encode_frames(frames, frame_times, clips, use_center).reshape(n, -1)
 
     def _frame_times(self, motion_times: Tensor) -> Tensor:
         back = torch.arange(self.frames, dtype=torch.float64) * self.env.dt
@@ -149,18 +161,17 @@ class UniMaxTrainer:
         obs = env.obs
         self._step_clips: list[Tensor] = []
         for _ in range(self.cfg.horizon):
-            x = self._policy_input(obs, update=update_normalizer)
             z, use_center = self.z, self.use_center
+            x = self._policy_input(obs, env.motion_times, env.clip_ids, use_center, update=update_normalizer)
             sample = self.policy.act(x, z, generator=self.generator)
             obs, _, terminated, truncated, info = env.step(sample.actions)
             clips, times = info["clip_ids"], info["motion_times"]
             self._step_clips.append(clips)
-            disc = self.skills.encode_frames(info["disc_obs"], self._frame_times(times), clips, use_center)
+            disc = self._disc_samples(info["disc_obs"], self._frame_times(times), clips, use_center)
             final_values = None
             if bool((truncated & ~terminated).any()):
-                final_s = self.skills.encode_state(info["final_obs"], times, clips, use_center)
-                final_values = self.policy.value(self.policy.preprocess(final_s), z)
-            buf.add(x, sample, torch.zeros_like(sample.log_probs), terminated, truncated, final_values, latents=z, disc_obs=disc.reshape(disc.shape[0], -1))
+                final_values = self.policy.value(self._policy_input(info["final_obs"], times, clips, use_center, update=False), z)
+            buf.add(x, sample, torch.zeros_like(sample.log_probs), terminated, truncated, final_values, latents=z, disc_obs=disc)
             self.sim_failures += int(info["sim_failed"].sum())
             self.episode_steps += 1
             done = terminated | truncated
@@ -196,11 +207,11 @@ class UniMaxTrainer:
             m = cfg.batch_size
             frames, clips, times = self.demos.sample(m, g)
             z_pos, center_pos = self.skills.embeddings(clips, g)
-            pos = self.skills.encode_frames(frames, times, clips, center_pos).reshape(m, -1)
+            pos = self._disc_samples(frames, times, clips, center_pos)
             others = self.skills.other_clips(clips, g)
             z_mis, center_mis = self.skills.embeddings(others, g)
             # a mismatch keeps the dataset transition and its progress (if conditioned on a center)
-            mis = self.skills.encode_frames(frames, times, clips, center_mis).reshape(m, -1)
+            mis = self._disc_samples(frames, times, clips, center_mis)
             fresh = torch.randint(total, (m // 2 if len(self.replay) else m,), generator=g)
             pol_obs, pol_z = policy_obs_all[fresh], policy_z_all[fresh]
             if len(self.replay):
@@ -231,7 +242,7 @@ class UniMaxTrainer:
         for step_clips, step_rewards in zip(self._step_clips, rewards):
             self.stats.add_steps(step_clips, step_rewards)
         with torch.no_grad():
-            last_values = self.policy.value(self._policy_input(self.env.obs, update=False), self.z)
+            last_values = self.policy.value(self._policy_input(self.env.obs, self.env.motion_times, self.env.clip_ids, self.use_center, update=False), self.z)
         self.buffer.compute_returns(last_values, self.cfg.ppo.gamma, self.cfg.ppo.lam)
         # the last iteration may end past total_samples (whole rollouts): the schedule stops at 1
         self.ppo.set_progress(min(1.0, self.samples / self.cfg.total_samples))
