@@ -90,6 +90,12 @@ def test_checkpoint_subject_rolls_out_and_refuses_other_datasets(tmp_path, lib):
     subject = load_subject(str(tmp_path), lib, space, cfg)
     traj = subject.generate(centers[:2], StartSpec.reference(torch.tensor([0, 1])), 6)
     assert traj.body_pos.shape[:2] == (2, 6) and "1,234 samples" in subject.description
+    assert subject.trained_samples == 1234
+    sampled = subject.sampling()  # actions from the policy's Gaussian: rollouts differ, the original stays deterministic
+    starts = StartSpec.reference(torch.tensor([0, 0]))
+    a, b = sampled.generate(centers[[0, 0]], starts, 6), subject.generate(centers[[0, 0]], starts, 6)
+    assert not torch.equal(a.body_pos[0], a.body_pos[1]) and torch.equal(b.body_pos[0], b.body_pos[1])
+    assert subject.policy.deterministic and "sampled actions" in sampled.description
 
     other = tmp_path / "other"
     other.mkdir()
@@ -118,3 +124,14 @@ def test_an_encoder_with_other_centers_than_the_policy_was_trained_on_is_refused
     assert torch.equal(load_skill_space(cfg, lib, [str(run)]).centers, art.centers)
     with pytest.raises(ValueError, match="other skill centers"):
         load_skill_space(cfg, lib, [str(stale)])
+
+
+def test_checkpoint_names_keep_snapshots_of_one_run_apart(tmp_path):
+    from unimax.eval.loading import checkpoint_name
+
+    run = tmp_path / "V7"
+    (run / "snapshots").mkdir(parents=True)
+    assert checkpoint_name(str(run)) == "V7"
+    assert checkpoint_name(str(run / "checkpoint.pt")) == "V7"
+    assert checkpoint_name(str(run / "snapshots" / "iter_000200.pt")) == "V7_iter_000200"
+    assert checkpoint_name(str(run / "best.pt")) == "V7_best"

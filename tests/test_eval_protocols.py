@@ -170,6 +170,20 @@ def test_controllability_and_uniformity_with_an_encoder(lib, encoder_space):
     assert "skipped" in skipped.metrics
 
 
+def test_controllability_repeats_rollouts_per_clip(lib, encoder_space):
+    """R rollouts per clip give R times the windows; for the (deterministic) oracle R identical copies."""
+    one = run_controllability(reference_subject("oracle", lib), lib, encoder_space, cfg().controllability, log=QUIET)
+    three = run_controllability(
+        reference_subject("oracle", lib), lib, encoder_space, cfg("controllability.rollouts_per_clip=3", "controllability.sampled_actions=true").controllability, log=QUIET
+    )
+    assert three.metrics["windows"] == 3 * one.metrics["windows"]
+    assert torch.equal(three.confusion, 3 * one.confusion)
+    assert three.metrics["accuracy"] == pytest.approx(one.metrics["accuracy"])
+    assert three.metrics["rollouts_per_clip"] == 3 and three.metrics["sampled_actions"] is False  # the oracle has no actions to sample
+    with pytest.raises(ValueError, match="rollouts_per_clip"):
+        run_controllability(reference_subject("oracle", lib), lib, encoder_space, cfg("controllability.rollouts_per_clip=0").controllability, log=QUIET)
+
+
 def test_first_performance_windows_by_hand():
     starts = window_starts(300, 60, 0, 30)  # 0, 30, ..., 240
     durations = torch.tensor([4.0, 1.5, 10.0], dtype=torch.float64)

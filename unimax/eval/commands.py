@@ -73,6 +73,9 @@ def run_eval(args: argparse.Namespace) -> int:
     lib = load_motions(cfg)
     space = load_skill_space(cfg, lib, args.checkpoints)
     subjects = [load_subject(spec, lib, space, cfg) for spec in args.checkpoints]
+    names = [s.name for s in subjects]
+    if len(set(names)) < len(names):
+        raise SystemExit(f"unimax eval: two checkpoints would share a name in the report ({', '.join(sorted({n for n in names if names.count(n) > 1}))}); give distinct run folders or files")
     out = Path(args.out)
     metrics = evaluate(subjects, lib, space, cfg, protocols, out, log)
     report, mfile = write_report(metrics, out)

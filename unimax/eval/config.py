@@ -87,6 +87,11 @@ class ControllabilityConfig:
     window_stride: int = 30
     start: StartMode = "default"
     progress: bool = True  # progress-synchronized states (training adds them wherever z = u)
+    # A deterministic policy from one start gives one rollout per clip (e.g. 26 windows for the
+    # built-in clips: one fall moves the accuracy by ~25 points). rollouts_per_clip > 1 with
+    # sampled_actions draws the policy's own Gaussian actions, as in training, for independent rollouts.
+    rollouts_per_clip: int = 1
+    sampled_actions: bool = False
 
 
 @dataclass

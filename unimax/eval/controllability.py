@@ -67,24 +67,28 @@ def run_controllability(subject: Subject, motion_lib, space: SkillSpace, cfg: Co
     n = motion_lib.num_clips
     if art.num_clips != n:
         raise ValueError(f"the encoder has {art.num_clips} classes but the dataset {n} clips")
+    if cfg.rollouts_per_clip < 1:
+        raise ValueError(f"controllability.rollouts_per_clip must be >= 1, got {cfg.rollouts_per_clip}")
     w = art.window_frames
     steps = cfg.steps or required_steps(motion_lib.durations, w, art.fps, cfg.warmup_steps)
-    clips = torch.arange(n)
+    clips = torch.arange(n).repeat_interleave(cfg.rollouts_per_clip)  # one row per rollout
+    rows = clips.numel()
     z = space.centers[clips]
-    start = StartSpec.reference(clips) if cfg.start == "clip_start" else StartSpec.default(n, clips)
+    start = StartSpec.reference(clips) if cfg.start == "clip_start" else StartSpec.default(rows, clips)
     record = COMPACT_FIELDS if art.feature_name == "amp" else ALL_FIELDS
-    use_progress = torch.full((n,), bool(cfg.progress))
-    traj = subject.generate(z, start, steps, use_progress=use_progress, record=record)
+    use_progress = torch.full((rows,), bool(cfg.progress))
+    actor = subject.sampling() if cfg.sampled_actions and hasattr(subject, "sampling") else subject
+    traj = actor.generate(z, start, steps, use_progress=use_progress, record=record)
     failures = (traj.failures, int(traj.failed_rows().sum()))
-    feats = art.frame_features(motion_lib.character, traj.flat_state()).reshape(n, steps, -1)
+    feats = art.frame_features(motion_lib.character, traj.flat_state()).reshape(rows, steps, -1)
     starts = window_starts(steps, w, cfg.warmup_steps, cfg.window_stride)
     idx = starts[:, None] + torch.arange(w)[None, :]  # (K, W)
     k = starts.numel()
     labels = clips.repeat_interleave(k)
     valid = traj.valid_mask()[:, idx].all(dim=2).reshape(-1)  # windows reaching past a simulation blow-up are dropped
-    first = first_performance(starts, motion_lib.durations, w, art.fps, cfg.warmup_steps).reshape(-1)
-    flat = feats[:, idx].reshape(n * k, w, -1)
-    pred = torch.full((n * k,), -1, dtype=torch.long)
+    first = first_performance(starts, motion_lib.durations[clips], w, art.fps, cfg.warmup_steps).reshape(-1)
+    flat = feats[:, idx].reshape(rows * k, w, -1)
+    pred = torch.full((rows * k,), -1, dtype=torch.long)
     if bool(valid.any()):
         pred[valid] = torch.cat([art.predict(x) for x in flat[valid].split(2048)])
     primary = valid & first
@@ -98,6 +102,8 @@ def run_controllability(subject: Subject, motion_lib, space: SkillSpace, cfg: Co
         "windows_per_clip": k,
         "start": cfg.start,
         "progress": cfg.progress,
+        "rollouts_per_clip": cfg.rollouts_per_clip,
+        "sampled_actions": bool(cfg.sampled_actions and hasattr(subject, "sampling")),
         **breakdown,
         "accuracy_repeats": float((pred[repeats] == labels[repeats]).double().mean()) if bool(repeats.any()) else None,
         "windows_repeats": int(repeats.sum()),

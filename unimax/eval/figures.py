@@ -128,3 +128,20 @@ def plot_confusion(confusion: Tensor, clip_names: list[str], path: Path, title: 
     ax.set_title(title)
     fig.colorbar(im, ax=ax, fraction=0.046)
     return _save(fig, path)
+
+
+def plot_over_training(points: list[tuple[int, float]], references: dict[str, float], chance: float, path: Path, ylabel: str) -> Path:
+    """A metric of a run's snapshots against trained samples, with reference subjects and chance as lines."""
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    x = [p[0] / 1e6 for p in points]
+    ax.plot(x, [100 * p[1] for p in points], "o-", label="checkpoints")
+    ax.axhline(100 * chance, color="gray", ls=":", label=f"chance ({100 * chance:.0f}%)")
+    ax.axhline(200 * chance, color="gray", ls="--", label="2x chance")
+    for i, (name, value) in enumerate(references.items()):
+        ax.axhline(100 * value, color=f"C{i + 1}", lw=1, label=name)
+    ax.set_xlabel("trained samples (millions)")
+    ax.set_ylabel(ylabel + " (%)")
+    ax.set_ylim(0, 105)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    return _save(fig, path)

@@ -144,6 +144,18 @@ def load_subject(spec: str, motion_lib, space: SkillSpace, cfg: EvalConfig) -> S
     if space.centers is not None and not torch.allclose(space.centers, state["centers"].to(torch.float32), atol=1e-6):
         raise ValueError(f"{spec}: the checkpoint's centers differ from the encoder artifact's; evaluate it with the encoder it was trained with")
     policy = CheckpointPolicy(state, motion_lib.character, seed=cfg.seed)
-    name = Path(spec).name if Path(spec).is_dir() else Path(spec).parent.name or Path(spec).stem
     desc = f"UniMax checkpoint {spec} ({state.get('samples', 0):,} samples, iteration {state.get('iteration', 0)}); deterministic actions"
-    return PolicySubject(name, policy, motion_lib.character, motion_lib, desc, cfg.sim_threads, cfg.seed)
+    subject = PolicySubject(checkpoint_name(spec), policy, motion_lib.character, motion_lib, desc, cfg.sim_threads, cfg.seed)
+    subject.trained_samples = int(state.get("samples", 0))
+    return subject
+
+
+def checkpoint_name(spec: str) -> str:
+    """A run folder or its checkpoint.pt: the run's name; a snapshot: ``<run>_<snapshot>`` (e.g. ``V4_iter_000200``)."""
+    path = Path(spec)
+    if path.is_dir():
+        return path.name
+    if path.name == "checkpoint.pt":
+        return path.parent.name or path.stem
+    owner = path.parent.parent if path.parent.name == "snapshots" else path.parent
+    return f"{owner.name}_{path.stem}" if owner.name else path.stem

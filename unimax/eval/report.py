@@ -54,6 +54,8 @@ def evaluate(
     for subject in subjects:
         log(f"[{subject.name}] {subject.description}")
         m: dict[str, Any] = {"description": subject.description}
+        if getattr(subject, "trained_samples", None) is not None:
+            m["trained_samples"] = subject.trained_samples
         t0 = time.perf_counter()
         if "coverage" in protocols:
             res = run_coverage(subject, motion_lib, space, cfg.coverage, cfg.score, cfg.seed, log, out if cfg.coverage.save_generated else None)
@@ -117,6 +119,11 @@ def draw_figures(metrics: dict, drawn: dict, clip_names: list[str], out: Path) -
         files.append(figures.plot_per_clip(values, combo, "completeness (covered / clip frames)", out / "completeness.png", "motion completeness per combo clip"))
     for name, confusion in drawn["confusion"].items():
         files.append(figures.plot_confusion(confusion, clip_names, out / f"controllability_confusion_{name}.png", f"{name}: encoder's classification of 2-s rollout windows"))
+    trained = {n: m for n, m in metrics["subjects"].items() if "trained_samples" in m and "accuracy" in m.get("controllability", {})}
+    if len(trained) >= 2:  # snapshots of a run: controllability over training
+        points = sorted((m["trained_samples"], m["controllability"]["accuracy"]) for m in trained.values())
+        refs = {n: m["controllability"]["accuracy"] for n, m in metrics["subjects"].items() if n not in trained and "accuracy" in m.get("controllability", {})}
+        files.append(figures.plot_over_training(points, refs, 1.0 / len(clip_names), out / "controllability_over_training.png", "controllability (first-performance windows)"))
     u = metrics.get("uniformity")
     if u and "uniformity_all" in u:
         from unimax.encoder.plots import plot_counts
@@ -263,7 +270,8 @@ def format_report(metrics: dict) -> str:
                 lines.append(f"- skipped — {ctl['skipped']}")
             else:
                 lines.append(
-                    f"- {ctl['steps']} steps per clip from the {'clip start' if ctl['start'] == 'clip_start' else 'default pose'}, progress-synchronized: {ctl['progress']}. "
+                    f"- {ctl.get('rollouts_per_clip', 1)} rollout(s) of {ctl['steps']} steps per clip from the {'clip start' if ctl['start'] == 'clip_start' else 'default pose'}, "
+                    f"{'sampled' if ctl.get('sampled_actions') else 'deterministic'} actions, progress-synchronized: {ctl['progress']}. "
                     f"Window accuracy (first performance of the skill) **{_pct(ctl['accuracy'])}** of {ctl['windows']} windows (ceiling with identical clips {_pct(ctl['ceiling'])}); "
                     f"excluding duplicates {_pct(ctl['accuracy_excl_duplicates'])}; duplicates merged {_pct(ctl['accuracy_duplicates_merged'])}; clips never recognized {ctl['clips_never_recognized']}; "
                     f"windows of later repetitions: {_pct(ctl['accuracy_repeats'])} of {ctl['windows_repeats']}; windows dropped after simulation failures: {ctl['windows_dropped_after_failures']}"

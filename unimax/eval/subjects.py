@@ -13,6 +13,8 @@ they ignore z, and protocols that need the encoder say they were skipped.
 
 from __future__ import annotations
 
+import copy
+
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -75,6 +77,13 @@ class PolicySubject:
         self.motion_lib = motion_lib
         self.sim_threads = int(sim_threads)
         self.seed = int(seed)
+
+    def sampling(self) -> "PolicySubject":
+        """The same policy acting with actions drawn from its Gaussian (its own std), as in training."""
+        policy = copy.copy(self.policy)
+        policy.deterministic = False
+        description = self.description.replace("deterministic actions", "sampled actions")
+        return PolicySubject(self.name, policy, self.character, self.motion_lib, description, self.sim_threads, self.seed)
 
     def generate(self, z: Tensor, start: StartSpec, steps: int, use_progress: Tensor | None = None, record: tuple[str, ...] = COMPACT_FIELDS) -> Trajectory:
         env = make_eval_env(self.character, self.motion_lib, z.shape[0], steps, threads=self.sim_threads, seed=self.seed)
