@@ -31,6 +31,12 @@ def register(subparsers) -> None:
     fetch.add_argument("--backoff", type=float, default=0.5, help="first retry pause in seconds, doubled each retry (default 0.5)")
     fetch.set_defaults(func=cmd_fetch)
 
+    subset = data_sub.add_parser("subset", help="write a manifest of a few clips of a dataset (e.g. for a CPU run)")
+    subset.add_argument("source", help="dataset name (ase-sword-shield), folder or manifest")
+    subset.add_argument("--clips", nargs="+", required=True, help="short clip names (Atk_Stab) or unique parts of file names")
+    subset.add_argument("--out", required=True, help="manifest to write (YAML)")
+    subset.set_defaults(func=cmd_subset)
+
 
 def cmd_fetch(args: argparse.Namespace) -> int:
     spec = get_dataset(args.dataset)
@@ -48,3 +54,11 @@ def cmd_fetch(args: argparse.Namespace) -> int:
         return 0
     print(f"unimax: error: {len(result.failed)} of {result.total} files failed (see above)", file=sys.stderr)
     return 1
+
+
+def cmd_subset(args: argparse.Namespace) -> int:
+    from unimax.data.subset import short_clip_name, write_subset_manifest
+
+    picked = write_subset_manifest(args.source, args.clips, args.out)
+    print(f"wrote {args.out}: {', '.join(short_clip_name(e.path.stem) for e in picked)}")
+    return 0

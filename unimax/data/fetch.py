@@ -147,6 +147,21 @@ def default_data_dir(name: str = "ase_sword_shield") -> Path:
 # ----------------------------------------------------------------- manifests
 
 
+def resolve_motion_source(source: str) -> Path:
+    """A path as given, or a dataset name (``ase-sword-shield``) resolved to its data directory."""
+    path = Path(source).expanduser()
+    if path.exists():
+        return path
+    try:
+        spec = get_dataset(source)
+    except ValueError:
+        raise FileNotFoundError(f"motions {source!r} is neither an existing path nor a known dataset name") from None
+    path = default_data_dir(spec.dirname)
+    if not path.exists():
+        raise FileNotFoundError(f"dataset {spec.key!r} is not at {path}: fetch it (unimax data) or set UNIMAX_DATA to its root")
+    return path
+
+
 def parse_manifest(text: str, source: str = "manifest") -> dict[str, str]:
     """Parse ``sha256sum`` output (``<hex>  <name>`` per line) into {name: hex}."""
     out: dict[str, str] = {}

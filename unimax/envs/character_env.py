@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import contextlib
 import functools
-from pathlib import Path
 from typing import Any, Iterator
 
 import torch
@@ -36,7 +35,7 @@ import torch
 from unimax.character import load_character
 from unimax.character.character import Character
 from unimax.character.kinematics import forward_kinematics
-from unimax.data.fetch import default_data_dir, get_dataset
+from unimax.data.fetch import resolve_motion_source
 from unimax.envs.config import CharacterEnvConfig
 from unimax.envs.history import FrameHistory
 from unimax.envs.observations import (
@@ -67,21 +66,6 @@ def torch_threads(n: int) -> Iterator[None]:
         torch.set_num_threads(prev)
 
 
-def resolve_motion_file(motion_file: str) -> Path:
-    """A path as given, or a dataset name (``ase-sword-shield``) resolved to its data directory."""
-    path = Path(motion_file).expanduser()
-    if path.exists():
-        return path
-    try:
-        spec = get_dataset(motion_file)
-    except ValueError:
-        raise FileNotFoundError(f"motion_file {motion_file!r} is neither an existing path nor a known dataset name") from None
-    path = default_data_dir(spec.dirname)
-    if not path.exists():
-        raise FileNotFoundError(f"dataset {spec.key!r} is not at {path}: fetch it (unimax data) or set UNIMAX_DATA to its root")
-    return path
-
-
 class CharacterEnv:
     """N environments of one character on a :class:`~unimax.sim.backend.BatchedSim`.
 
@@ -103,7 +87,7 @@ class CharacterEnv:
         self.cfg = cfg
         self.character = character if character is not None else load_character(cfg.character)
         if motion_lib is None and cfg.motion_file:
-            motion_lib = MotionLib.from_path(resolve_motion_file(cfg.motion_file), self.character)
+            motion_lib = MotionLib.from_path(resolve_motion_source(cfg.motion_file), self.character)
         if motion_lib is not None and motion_lib.character is not self.character and motion_lib.character.name != self.character.name:
             raise ValueError(f"motion_lib is for character {motion_lib.character.name!r}, the environment simulates {self.character.name!r}")
         if cfg.init_mode != "default" and motion_lib is None:

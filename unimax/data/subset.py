@@ -1,0 +1,54 @@
+"""A manifest of a few clips of a dataset, e.g. the Sword&Shield subsets a CPU run learns from.
+
+    unimax data subset ase-sword-shield --clips Idle_Battle Atk_SlashDown Atk_Stab \
+        Shield_BlockUp Shield_BlockDown --out runs/ss5/manifest.yaml
+
+Clips are named by their short name (``Atk_Stab`` for ``RL_Avatar_Atk_Stab_Motion.npy``),
+case-insensitively, or by any part of the file name that picks out exactly one clip. The
+manifest lists the files by absolute path, so the licensed data stays where it was
+fetched and every command (``encoder train``, ``train``, ``eval``) takes it as ``--motions``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+
+from unimax.data.fetch import resolve_motion_source
+from unimax.motion.manifest import ManifestEntry, resolve_dataset
+
+
+def short_clip_name(stem: str) -> str:
+    """RL_Avatar_Atk_Stab_Motion -> Atk_Stab (the ASE files' prefix and suffix dropped)."""
+    stem = stem[len("RL_Avatar_") :] if stem.startswith("RL_Avatar_") else stem
+    return stem[: -len("_Motion")] if stem.endswith("_Motion") else stem
+
+
+def pick_clips(entries: list[ManifestEntry], names: list[str], source: str = "dataset") -> list[ManifestEntry]:
+    """The entries named by ``names``, in their order: an exact short name wins, else a unique substring."""
+    picked = []
+    for name in names:
+        query = name.lower()
+        exact = [e for e in entries if short_clip_name(e.path.stem).lower() == query or e.path.stem.lower() == query]
+        hits = exact or [e for e in entries if query in e.path.stem.lower()]
+        if len(hits) != 1:
+            found = ", ".join(short_clip_name(e.path.stem) for e in hits[:8]) or "none"
+            raise ValueError(f"{source}: clip {name!r} must name exactly one clip; matches: {found}")
+        if hits[0] in picked:
+            raise ValueError(f"{source}: clip {name!r} is listed twice")
+        picked.append(hits[0])
+    return picked
+
+
+def write_subset_manifest(source: str, names: list[str], out: str | Path) -> list[ManifestEntry]:
+    """Write a manifest of the named clips of ``source`` (a folder, manifest or dataset name), equal weights."""
+    if not names:
+        raise ValueError("give at least one clip name")
+    root = resolve_motion_source(source)
+    picked = pick_clips(resolve_dataset(root), names, str(root))
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    doc = {"motions": [{"file": str(e.path.resolve()), "weight": 1.0} for e in picked]}
+    out.write_text(f"# {len(picked)} clips of {root.resolve()} (unimax data subset)\n" + yaml.safe_dump(doc, sort_keys=False))
+    return picked
