@@ -163,6 +163,14 @@ def test_controllability_and_uniformity_with_an_encoder(lib, encoder_space):
     assert oracle.metrics["windows"] + oracle.metrics["windows_repeats"] == lib.num_clips * starts.numel()
     assert oracle.metrics["accuracy"] >= 0.8  # the oracle's windows are dataset windows
     assert zero.metrics["accuracy"] <= 0.4  # a collapsed character is at most one skill's lookalike
+    n = lib.num_clips
+    for res in (oracle, zero):
+        scored = [a for a, w in zip(res.metrics["per_clip"].values(), res.confusion.sum(1).tolist()) if w > 0]
+        assert res.metrics["balanced_accuracy"] == pytest.approx(sum(scored) / len(scored)) and res.metrics["chance"] == pytest.approx(1 / n)
+    assert oracle.metrics["balanced_accuracy"] >= 0.8
+    # zero actions ignore z: every clip's rollout is the same collapse, so the mean per-clip accuracy
+    # is about chance whatever the clips' window counts (the window accuracy is not)
+    assert zero.metrics["balanced_accuracy"] <= 1 / n + 0.05
     u = run_uniformity(encoder_space, c.uniformity, log=QUIET).metrics
     assert u["uniformity"]["n"] == lib.num_clips
     assert sum(u["uniformity_all"]["counts"]) == 100 * lib.num_clips

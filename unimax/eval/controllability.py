@@ -11,7 +11,9 @@ scores ~97% on first-performance windows but ~62% on those); they are reported
 separately (``accuracy_repeats``) when the rollout is long enough to have any.
 
 The confusion matrix (first-performance windows) shows which skills are mistaken for
-which. Byte-identical clips (``Idle_Alert`` and ``Idle_Alert(0)``, ...) cannot be told
+which. Clips contribute windows in proportion to their length, so the window accuracy of a
+policy that always resembles the longest clip exceeds 1/n; ``balanced_accuracy``, the mean
+of the per-clip accuracies, is the one to compare with chance (1/n). Byte-identical clips (``Idle_Alert`` and ``Idle_Alert(0)``, ...) cannot be told
 apart by any encoder; the encoder package's breakdown reports accuracy with them set
 aside and with them merged. The oracle's accuracy is the ceiling this encoder allows.
 """
@@ -97,6 +99,10 @@ def run_controllability(subject: Subject, motion_lib, space: SkillSpace, cfg: Co
     breakdown = diag.accuracy_breakdown(pred[primary], labels[primary], n, art.duplicate_groups)
     repeats = valid & ~first
     per_clip = (confusion.diag().double() / confusion.sum(1).clamp_min(1).double()).tolist()
+    # Clips have unequal window counts (a 4-s clip has 7x a 2-s one), so a policy that always looks
+    # like the longest clip beats 1/n on the window accuracy; the mean of per-clip accuracies does not.
+    scored = confusion.sum(1) > 0
+    balanced = float(torch.tensor(per_clip, dtype=torch.float64)[scored].mean()) if bool(scored.any()) else float("nan")
     metrics = {
         "steps": steps,
         "windows_per_clip": k,
@@ -105,6 +111,8 @@ def run_controllability(subject: Subject, motion_lib, space: SkillSpace, cfg: Co
         "rollouts_per_clip": cfg.rollouts_per_clip,
         "sampled_actions": bool(cfg.sampled_actions and hasattr(subject, "sampling")),
         **breakdown,
+        "balanced_accuracy": balanced,
+        "chance": 1.0 / n,
         "accuracy_repeats": float((pred[repeats] == labels[repeats]).double().mean()) if bool(repeats.any()) else None,
         "windows_repeats": int(repeats.sum()),
         "per_clip": {name: acc for name, acc in zip(motion_lib.clip_names, per_clip)},
@@ -113,5 +121,8 @@ def run_controllability(subject: Subject, motion_lib, space: SkillSpace, cfg: Co
         "sim_failures": failures[0],
         "rollouts_with_failures": failures[1],
     }
-    log(f"  controllability: {100 * breakdown['accuracy']:.1f}% of {breakdown['windows']} first-performance windows (ceiling {100 * breakdown['ceiling']:.1f}%)")
+    log(
+        f"  controllability: {100 * breakdown['accuracy']:.1f}% of {breakdown['windows']} first-performance windows, mean per clip "
+        f"{100 * balanced:.1f}% (chance {100 / n:.1f}%, ceiling {100 * breakdown['ceiling']:.1f}%)"
+    )
     return ControllabilityResult(metrics, confusion)

@@ -121,9 +121,9 @@ def draw_figures(metrics: dict, drawn: dict, clip_names: list[str], out: Path) -
         files.append(figures.plot_confusion(confusion, clip_names, out / f"controllability_confusion_{name}.png", f"{name}: encoder's classification of 2-s rollout windows"))
     trained = {n: m for n, m in metrics["subjects"].items() if "trained_samples" in m and "accuracy" in m.get("controllability", {})}
     if len(trained) >= 2:  # snapshots of a run: controllability over training
-        points = sorted((m["trained_samples"], m["controllability"]["accuracy"]) for m in trained.values())
-        refs = {n: m["controllability"]["accuracy"] for n, m in metrics["subjects"].items() if n not in trained and "accuracy" in m.get("controllability", {})}
-        files.append(figures.plot_over_training(points, refs, 1.0 / len(clip_names), out / "controllability_over_training.png", "controllability (first-performance windows)"))
+        points = sorted((m["trained_samples"], m["controllability"]["balanced_accuracy"]) for m in trained.values())
+        refs = {n: m["controllability"]["balanced_accuracy"] for n, m in metrics["subjects"].items() if n not in trained and "balanced_accuracy" in m.get("controllability", {})}
+        files.append(figures.plot_over_training(points, refs, 1.0 / len(clip_names), out / "controllability_over_training.png", "controllability, mean per clip"))
     u = metrics.get("uniformity")
     if u and "uniformity_all" in u:
         from unimax.encoder.plots import plot_counts
@@ -175,6 +175,7 @@ def summary_rows(metrics: dict) -> tuple[list[str], list[list[str]]]:
                     [_pair(get(n, "diversity", "clips", c, "conditions", cond)) for n in names], "qualitative (Fig. 5)")
     if "controllability" in metrics["protocols"]:
         row("controllability: window accuracy (first performance)", [_pct(get(n, "controllability", "accuracy")) for n in names], "not reported")
+        row("controllability: mean per-clip accuracy (chance 1/n)", [_pct(get(n, "controllability", "balanced_accuracy")) for n in names], "not reported")
     u = metrics.get("uniformity")
     if u and "uniformity" in u:
         rows.append([f"uniformity: count std / var ({u['uniformity']['n']} distinct centers)", *[f"{u['uniformity']['std']:.1f} / {u['uniformity']['var']:.0f}"] * len(names),
@@ -272,7 +273,8 @@ def format_report(metrics: dict) -> str:
                 lines.append(
                     f"- {ctl.get('rollouts_per_clip', 1)} rollout(s) of {ctl['steps']} steps per clip from the {'clip start' if ctl['start'] == 'clip_start' else 'default pose'}, "
                     f"{'sampled' if ctl.get('sampled_actions') else 'deterministic'} actions, progress-synchronized: {ctl['progress']}. "
-                    f"Window accuracy (first performance of the skill) **{_pct(ctl['accuracy'])}** of {ctl['windows']} windows (ceiling with identical clips {_pct(ctl['ceiling'])}); "
+                    f"Mean per-clip accuracy **{_pct(ctl.get('balanced_accuracy'))}** (chance {_pct(ctl.get('chance'))}); "
+                    f"window accuracy (first performance of the skill) {_pct(ctl['accuracy'])} of {ctl['windows']} windows (ceiling with identical clips {_pct(ctl['ceiling'])}); "
                     f"excluding duplicates {_pct(ctl['accuracy_excl_duplicates'])}; duplicates merged {_pct(ctl['accuracy_duplicates_merged'])}; clips never recognized {ctl['clips_never_recognized']}; "
                     f"windows of later repetitions: {_pct(ctl['accuracy_repeats'])} of {ctl['windows_repeats']}; windows dropped after simulation failures: {ctl['windows_dropped_after_failures']}"
                 )
