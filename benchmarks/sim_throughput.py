@@ -87,6 +87,7 @@ def main() -> int:
     parser.add_argument("--motion", default=str(DATA), help="motion dataset for hybrid starts ('' for default-pose starts)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--compile", type=int, default=1, choices=(0, 1), help="torch.compile the observation functions (CharacterEnvConfig.compile_observations)")
+    parser.add_argument("--torch-threads", type=int, default=CharacterEnvConfig.torch_threads, help="torch threads inside env.step (CharacterEnvConfig.torch_threads)")
     args = parser.parse_args()
 
     character = load_character(args.character)
@@ -113,6 +114,7 @@ def main() -> int:
         control_hz=120.0 / args.substeps,
         init_mode="hybrid" if motion_lib is not None else "default",
         seed=args.seed,
+        torch_threads=args.torch_threads,
     )
     # memory of the environment itself (an eager one: torch.compile's one-off memory is not per environment)
     probe = CharacterEnv(CharacterEnvConfig(**cfg), motion_lib=motion_lib, character=character)
