@@ -1,5 +1,12 @@
 # A run that shows learning on 2 CPU cores within an hour: the built-in clips (or pass
 # motions=... for a 4-8 clip subset of Sword&Shield), small networks, 256 environments.
+# Real motion capture is much easier to balance than the authored built-in clips; the
+# subset that came closest to 2x-chance controllability in an hour (issue 5's note):
+#   unimax data subset ase-sword-shield --clips Idle_Battle Atk_SlashDown Atk_Stab \
+#       Shield_BlockUp Shield_BlockDown --out runs/ss5/manifest.yaml
+#   unimax encoder train --motions runs/ss5/manifest.yaml --out runs/encoder_ss5
+#   unimax train --preset cpu-small motions=runs/ss5/manifest.yaml encoder=runs/encoder_ss5 \
+#       skills.center_prob=1.0 time_limit_minutes=58
 motions: ""            # "" = the built-in clips (unimax/motion/builtin)
 encoder: runs/encoder_builtin
 out: runs/unimax_cpu_small
