@@ -15,7 +15,8 @@ which. Clips contribute windows in proportion to their length, so the window acc
 policy that always resembles the longest clip exceeds 1/n; ``balanced_accuracy``, the mean
 of the per-clip accuracies, is the one to compare with chance (1/n). Byte-identical clips
 (``Idle_Alert`` and ``Idle_Alert(0)``, ...) cannot be told apart by any encoder; the
-encoder package's breakdown reports accuracy with them set aside and with them merged. The oracle's accuracy is the ceiling this encoder allows.
+encoder package's breakdown reports accuracy with them set aside and with them merged.
+The oracle's accuracy is the ceiling this encoder allows.
 """
 
 from __future__ import annotations
