@@ -6,9 +6,9 @@ import shutil
 
 import pytest
 
-from unimax.data.subset import short_clip_name, write_subset_manifest
+from unimax.data.subset import write_subset_manifest
 from unimax.motion.builtin_clips import BUILTIN_DIR
-from unimax.motion.manifest import resolve_dataset
+from unimax.motion.manifest import resolve_dataset, short_clip_name
 
 
 @pytest.fixture()

@@ -34,8 +34,8 @@ class _Plan:
     """
 
     hinge_axes: np.ndarray  # (D, 3) every hinge's axis, in DoF order
-    hinge_slots: np.ndarray  # (K, B) DoF of body b's k-th hinge, or D (the identity) where it has fewer
-    levels: tuple[tuple[np.ndarray, np.ndarray], ...]  # (bodies, their parents) per depth 1, 2, ...
+    hinge_slots: Tensor  # (K, B) long: DoF of body b's k-th hinge, or D (the identity) where it has fewer
+    levels: tuple[tuple[Tensor, Tensor], ...]  # (bodies, their parents) as long tensors, per depth 1, 2, ...
     offsets: np.ndarray  # (B, 3) body origins in their parents' frames
 
 
@@ -57,8 +57,10 @@ def _plan(character: Character) -> _Plan:
         depth = np.zeros(b, dtype=np.int64)
         for i in range(1, b):
             depth[i] = depth[parents[i]] + 1
-        levels = tuple((np.flatnonzero(depth == k), parents[depth == k]) for k in range(1, int(depth.max(initial=0)) + 1))
-        plan = _PLANS[character] = _Plan(axes, slots, levels, np.array(character.local_offsets, dtype=np.float64))
+        levels = tuple(
+            (torch.as_tensor(np.flatnonzero(depth == k)), torch.as_tensor(parents[depth == k])) for k in range(1, int(depth.max(initial=0)) + 1)
+        )
+        plan = _PLANS[character] = _Plan(axes, torch.as_tensor(slots), levels, np.array(character.local_offsets, dtype=np.float64))
     return plan
 
 
@@ -76,7 +78,7 @@ def local_rotations_from_dofs(character: Character, dof_pos: Tensor) -> Tensor:
     identity = torch.zeros(dof_pos.shape[:-1] + (1, 4), dtype=dof_pos.dtype, device=dof_pos.device)
     identity[..., 3] = 1.0
     hinges = torch.cat([hinges, identity], dim=-2)
-    slots = torch.as_tensor(plan.hinge_slots, device=dof_pos.device)
+    slots = plan.hinge_slots.to(dof_pos.device)
     q = hinges[..., slots[0], :]
     for k in range(1, slots.shape[0]):
         q = rot.quat_mul(q, hinges[..., slots[k], :])
@@ -96,9 +98,8 @@ def forward_kinematics(character: Character, root_pos: Tensor, root_rot: Tensor,
     quat = torch.empty(batch + (b, 4), dtype=root_rot.dtype, device=root_rot.device)
     pos[..., 0, :] = root_pos
     quat[..., 0, :] = rot.quat_normalize(root_rot)
-    for bodies_np, parents_np in plan.levels:
-        bodies = torch.as_tensor(bodies_np, device=root_pos.device)
-        parents = torch.as_tensor(parents_np, device=root_pos.device)
+    for bodies, parents in plan.levels:
+        bodies, parents = bodies.to(root_pos.device), parents.to(root_pos.device)
         parent_rot = quat[..., parents, :]
         pos[..., bodies, :] = pos[..., parents, :] + rot.quat_rotate(parent_rot, offsets[bodies].expand(batch + (bodies.numel(), 3)))
         quat[..., bodies, :] = rot.quat_mul(parent_rot, local[..., bodies, :])

@@ -57,7 +57,8 @@ def cmd_fetch(args: argparse.Namespace) -> int:
 
 
 def cmd_subset(args: argparse.Namespace) -> int:
-    from unimax.data.subset import short_clip_name, write_subset_manifest
+    from unimax.data.subset import write_subset_manifest
+    from unimax.motion.manifest import short_clip_name
 
     picked = write_subset_manifest(args.source, args.clips, args.out)
     print(f"wrote {args.out}: {', '.join(short_clip_name(e.path.stem) for e in picked)}")

@@ -16,13 +16,7 @@ from pathlib import Path
 import yaml
 
 from unimax.data.fetch import resolve_motion_source
-from unimax.motion.manifest import ManifestEntry, resolve_dataset
-
-
-def short_clip_name(stem: str) -> str:
-    """RL_Avatar_Atk_Stab_Motion -> Atk_Stab (the ASE files' prefix and suffix dropped)."""
-    stem = stem[len("RL_Avatar_") :] if stem.startswith("RL_Avatar_") else stem
-    return stem[: -len("_Motion")] if stem.endswith("_Motion") else stem
+from unimax.motion.manifest import ManifestEntry, resolve_dataset, short_clip_name
 
 
 def pick_clips(entries: list[ManifestEntry], names: list[str], source: str = "dataset") -> list[ManifestEntry]:

@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import torch  # noqa: E402
 
-from unimax.encoder.report import _short  # noqa: E402
+from unimax.motion.manifest import short_clip_name  # noqa: E402
 
 Tensor = torch.Tensor
 
@@ -48,7 +48,7 @@ def plot_pca(
         ax.scatter(p[sel, 0], p[sel, 1], s=3, color=colors[i], alpha=0.5, linewidths=0)
     ax.scatter(c[:, 0], c[:, 1], s=25, c=colors, edgecolors="black", linewidths=0.5, zorder=3)
     for i, name in enumerate(names):
-        ax.annotate(f"{_short(name)} ({durations[i]:.1f}s)", c[i], fontsize=6, xytext=(3, 3), textcoords="offset points")
+        ax.annotate(f"{short_clip_name(name)} ({durations[i]:.1f}s)", c[i], fontsize=6, xytext=(3, 3), textcoords="offset points")
     ax.set_title(title)
     ax.set_xlabel("PC 1 of the centers")
     ax.set_ylabel("PC 2 of the centers")
@@ -106,7 +106,7 @@ def plot_counts(counts: list[int], names: list[str], samples_per_center: int, fl
     ax.axhspan(samples_per_center - 2 * floor_std, samples_per_center + 2 * floor_std, color="gray", alpha=0.3, label="fair share ±2σ noise")
     ax.set_xlim(-0.6, len(counts) - 0.4)
     ax.set_xticks(range(len(names)))
-    ax.set_xticklabels([_short(n) for n in names], rotation=90, fontsize=5)
+    ax.set_xticklabels([short_clip_name(n) for n in names], rotation=90, fontsize=5)
     ax.set_ylabel("points nearest to center")
     ax.set_title(title)
     ax.legend(loc="upper right")

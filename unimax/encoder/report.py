@@ -18,15 +18,7 @@ from unimax.encoder import diagnostics as diag
 from unimax.encoder.config import EncoderConfig
 from unimax.encoder.features import WindowDataset
 from unimax.encoder.train import TrainResult
-
-
-def _short(name: str) -> str:
-    """RL_Avatar_Atk_2xCombo01_Motion -> Atk_2xCombo01 (the ASE files' prefix/suffix)."""
-    if name.startswith("RL_Avatar_"):
-        name = name[len("RL_Avatar_") :]
-    if name.endswith("_Motion"):
-        name = name[: -len("_Motion")]
-    return name
+from unimax.motion.manifest import short_clip_name
 
 
 def _find(names: list[str], query: str) -> int | None:
@@ -36,7 +28,7 @@ def _find(names: list[str], query: str) -> int | None:
     if not hits:
         return None
     # prefer an exact match of the short name ("Idle_Alert" over "Idle_Alert(0)")
-    exact = [i for i in hits if _short(names[i]).endswith(query)]
+    exact = [i for i in hits if short_clip_name(names[i]).endswith(query)]
     return (exact or hits)[0]
 
 
@@ -98,7 +90,7 @@ def build_metrics(data: WindowDataset, result: TrainResult, cfg: EncoderConfig) 
     for q in cfg.neighbours:
         i = _find(data.clip_names, q)
         if i is not None:
-            neighbours[_short(data.clip_names[i])] = [(_short(name), cos) for name, cos in diag.nearest_neighbours(centers, data.clip_names, i, 5)]
+            neighbours[short_clip_name(data.clip_names[i])] = [(short_clip_name(name), cos) for name, cos in diag.nearest_neighbours(centers, data.clip_names, i, 5)]
     m["neighbours"] = neighbours
     counts = m["uniformity_all"]["counts"]
     per_class = data.windows_per_class().tolist()
@@ -171,7 +163,7 @@ def format_report(m: dict[str, Any]) -> str:
                 extra = f"  center cos {m['duplicate_center_cosines'][i]:.6f}"
             if "duplicate_head_cosines" in m and not m.get("identical_clips_merged"):
                 extra += f"  head-row cos {m['duplicate_head_cosines'][i]:+.3f}"
-            lines.append(f"  {' = '.join(_short(x) for x in g)}{extra}")
+            lines.append(f"  {' = '.join(short_clip_name(x) for x in g)}{extra}")
     if m["neighbours"]:
         lines.append("")
         lines.append("nearest centers by cosine:")

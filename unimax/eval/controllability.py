@@ -80,7 +80,8 @@ def run_controllability(subject: Subject, motion_lib, space: SkillSpace, cfg: Co
     start = StartSpec.reference(clips) if cfg.start == "clip_start" else StartSpec.default(rows, clips)
     record = COMPACT_FIELDS if art.feature_name == "amp" else ALL_FIELDS
     use_progress = torch.full((rows,), bool(cfg.progress))
-    actor = subject.sampling() if cfg.sampled_actions and hasattr(subject, "sampling") else subject
+    sampled = bool(cfg.sampled_actions and hasattr(subject, "sampling"))  # reference subjects have no actions to sample
+    actor = subject.sampling() if sampled else subject
     traj = actor.generate(z, start, steps, use_progress=use_progress, record=record)
     failures = (traj.failures, int(traj.failed_rows().sum()))
     feats = art.frame_features(motion_lib.character, traj.flat_state()).reshape(rows, steps, -1)
@@ -110,7 +111,7 @@ def run_controllability(subject: Subject, motion_lib, space: SkillSpace, cfg: Co
         "start": cfg.start,
         "progress": cfg.progress,
         "rollouts_per_clip": cfg.rollouts_per_clip,
-        "sampled_actions": bool(cfg.sampled_actions and hasattr(subject, "sampling")),
+        "sampled_actions": sampled,
         **breakdown,
         "balanced_accuracy": balanced,
         "chance": 1.0 / n,

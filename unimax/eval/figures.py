@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from unimax.encoder.report import _short as short_name  # noqa: E402  (ASE file names without prefix/suffix)
+from unimax.motion.manifest import short_clip_name as short_name  # noqa: E402  (ASE file names without prefix/suffix)
 
 Tensor = torch.Tensor
 COLORS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:gray"]

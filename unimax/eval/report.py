@@ -119,7 +119,7 @@ def draw_figures(metrics: dict, drawn: dict, clip_names: list[str], out: Path) -
         files.append(figures.plot_per_clip(values, combo, "completeness (covered / clip frames)", out / "completeness.png", "motion completeness per combo clip"))
     for name, confusion in drawn["confusion"].items():
         files.append(figures.plot_confusion(confusion, clip_names, out / f"controllability_confusion_{name}.png", f"{name}: encoder's classification of 2-s rollout windows"))
-    trained = {n: m for n, m in metrics["subjects"].items() if "trained_samples" in m and "accuracy" in m.get("controllability", {})}
+    trained = {n: m for n, m in metrics["subjects"].items() if "trained_samples" in m and "balanced_accuracy" in m.get("controllability", {})}
     if len(trained) >= 2:  # snapshots of a run: controllability over training
         points = sorted((m["trained_samples"], m["controllability"]["balanced_accuracy"]) for m in trained.values())
         refs = {n: m["controllability"]["balanced_accuracy"] for n, m in metrics["subjects"].items() if n not in trained and "balanced_accuracy" in m.get("controllability", {})}

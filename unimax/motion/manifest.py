@@ -20,6 +20,12 @@ class ManifestEntry:
     weight: float
 
 
+def short_clip_name(stem: str) -> str:
+    """RL_Avatar_Atk_Stab_Motion -> Atk_Stab (the ASE files' prefix and suffix dropped)."""
+    stem = stem[len("RL_Avatar_") :] if stem.startswith("RL_Avatar_") else stem
+    return stem[: -len("_Motion")] if stem.endswith("_Motion") else stem
+
+
 def load_motion_file(path: str | Path) -> MotionClip:
     """Read one clip, choosing the reader by suffix."""
     path = Path(path)
