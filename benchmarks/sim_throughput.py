@@ -87,6 +87,7 @@ def main() -> int:
     parser.add_argument("--motion", default=str(DATA), help="motion dataset for hybrid starts ('' for default-pose starts)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--compile", type=int, default=1, choices=(0, 1), help="torch.compile the observation functions (CharacterEnvConfig.compile_observations)")
+    parser.add_argument("--disc-history", type=int, default=CharacterEnvConfig.disc_history, help="discriminator frames per observation (CharacterEnvConfig.disc_history; the paper's pair: 2)")
     parser.add_argument("--torch-threads", type=int, default=CharacterEnvConfig.torch_threads, help="torch threads inside env.step (CharacterEnvConfig.torch_threads)")
     args = parser.parse_args()
 
@@ -115,6 +116,7 @@ def main() -> int:
         init_mode="hybrid" if motion_lib is not None else "default",
         seed=args.seed,
         torch_threads=args.torch_threads,
+        disc_history=args.disc_history,
     )
     # memory of the environment itself (an eager one: torch.compile's one-off memory is not per environment)
     probe = CharacterEnv(CharacterEnvConfig(**cfg), motion_lib=motion_lib, character=character)

@@ -1,7 +1,7 @@
 # A run that shows learning on 2 CPU cores within an hour: the built-in clips (or pass
 # motions=... for a 4-8 clip subset of Sword&Shield), small networks, 256 environments.
 # Real motion capture is much easier to balance than the authored built-in clips; the
-# subset that came closest to 2x-chance controllability in an hour (issue 5's note):
+# subset that reaches ~2x-chance controllability in an hour on 2 cores (issue 5's note):
 #   unimax data subset ase-sword-shield --clips Idle_Battle Atk_SlashDown Atk_Stab \
 #       Shield_BlockUp Shield_BlockDown --out runs/ss5/manifest.yaml
 #   unimax encoder train --motions runs/ss5/manifest.yaml --out runs/encoder_ss5

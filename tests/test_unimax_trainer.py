@@ -107,7 +107,7 @@ def test_policy_video_of_a_checkpoint(builtin_encoder, tmp_path):
 
 
 def test_snapshots_and_judging_under_the_final_discriminator(builtin_encoder, tmp_path):
-    from unimax.learning.judge import INITIAL, judge_policies
+    from unimax.learning.judge import INITIAL, judge_policies, write_judgement
 
     trainer = UniMaxTrainer(_config(builtin_encoder, tmp_path, "snapshot_every=1", "checkpoint_every=100"), quiet=True)
     trainer.train(max_iterations=2)
@@ -125,6 +125,8 @@ def test_snapshots_and_judging_under_the_final_discriminator(builtin_encoder, tm
     assert all(torch.isfinite(torch.tensor(r["style_reward"])) for r in rows)
     mean_actions = judge_policies(tmp_path, [str(tmp_path)], iterations=1, deterministic=True)[0]
     assert mean_actions["deterministic"] and mean_actions["style_reward"] != rows[2]["style_reward"]
+    png = write_judgement(rows, tmp_path / "judged", str(tmp_path))
+    assert png.stat().st_size > 0 and len((tmp_path / "judged" / "judge.csv").read_text().splitlines()) == 1 + len(rows)
 
 
 def test_a_budget_that_is_not_whole_rollouts_ends_cleanly(builtin_encoder, tmp_path):

@@ -66,6 +66,9 @@ class StillSubject:
         return traj
 
 
+DETERMINISTIC_BY_DEFAULT = "deterministic actions unless a protocol below says sampled"  # ends a policy's description
+
+
 class PolicySubject:
     """A low-level policy simulated in a fresh evaluation environment per request."""
 
@@ -82,7 +85,7 @@ class PolicySubject:
         """The same policy acting with actions drawn from its Gaussian (its own std), as in training."""
         policy = copy.copy(self.policy)
         policy.deterministic = False
-        description = self.description.replace("deterministic actions", "sampled actions")
+        description = self.description.replace(DETERMINISTIC_BY_DEFAULT, "sampled actions")
         return PolicySubject(self.name, policy, self.character, self.motion_lib, description, self.sim_threads, self.seed)
 
     def generate(self, z: Tensor, start: StartSpec, steps: int, use_progress: Tensor | None = None, record: tuple[str, ...] = COMPACT_FIELDS) -> Trajectory:

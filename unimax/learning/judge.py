@@ -8,6 +8,10 @@ seed, same starts and skills, normalizers frozen) and one discriminator (the run
 one) scores all of their transitions.
 
     unimax judge runs/x --policies init runs/x/snapshots/iter_000200.pt runs/x
+
+A run's own discriminator is biased against its own late policies (it was trained on
+their samples); to judge run y, pass another run of the same dataset and settings as
+``run``: ``unimax judge runs/x --policies init runs/y/snapshots/*.pt runs/y --out runs/judge_y``.
 """
 
 from __future__ import annotations
@@ -69,12 +73,42 @@ def judge_policies(run: str | Path, policies: list[str], iterations: int = 4, de
     return rows
 
 
+def write_judgement(rows: list[dict], out: str | Path, judge: str) -> Path:
+    """``judge.csv`` and ``judge.png`` (style reward and episode length against trained samples) in ``out``."""
+    import csv
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "judge.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    x = [r["trained_samples"] / 1e6 for r in rows]
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
+    for ax, key, label in ((axes[0], "style_reward", "style reward per step"), (axes[1], "episode_length", "episode length (judge's rollouts)")):
+        ax.plot(x, [r[key] for r in rows], "o-")
+        ax.set_xlabel("trained samples (millions)")
+        ax.set_title(label, fontsize=10)
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"every policy scored by one fixed discriminator: {judge}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out / "judge.png", dpi=120)
+    plt.close(fig)
+    return out / "judge.png"
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("judge", help="score policies of a run with one fixed discriminator (the run's final one)")
     p.add_argument("run", help="training run folder (its checkpoint.pt supplies the discriminator and config)")
     p.add_argument("--policies", nargs="+", default=None, help=f"checkpoints or snapshots to score; '{INITIAL}' = the untrained policy (default: {INITIAL}, the snapshots, the run)")
     p.add_argument("--iterations", type=int, default=4, help="rollouts of `horizon` steps in every environment per policy")
     p.add_argument("--deterministic", action="store_true", help="mean actions instead of sampled ones (as in training)")
+    p.add_argument("--out", default=None, help="folder for judge.csv and judge.png (default: print the table only)")
     p.set_defaults(func=run_judge)
 
 
@@ -84,4 +118,6 @@ def run_judge(args: argparse.Namespace) -> int:
     print("| policy | trained samples | style reward (final D) | episode length | episodes |\n|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['policy']} | {r['trained_samples']:,} | {r['style_reward']:.4f} | {r['episode_length']:.1f} | {r['episodes']} |")
+    if args.out:
+        print(f"wrote {write_judgement(rows, args.out, str(args.run))}")
     return 0
