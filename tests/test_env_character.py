@@ -201,6 +201,22 @@ def test_same_seed_same_rollout(warrior, sword_shield_lib):
     assert torch.equal(outs[0], outs[1])
 
 
+def test_compiled_observations_match_eager_through_resets(warrior, sword_shield_lib):
+    """compile_observations (the benchmark's setting) changes speed, not numbers: same seed, same actions,
+    same observations, discriminator histories and resets as eager code, reference starts included."""
+    envs = [make(warrior, sword_shield_lib, num_envs=6, init_mode="hybrid", seed=7, disc_history=3, compile_observations=c) for c in (False, True)]
+    g = torch.Generator().manual_seed(3)
+    resets = 0
+    for _ in range(30):
+        a = torch.rand(6, warrior.num_dofs, generator=g) * 2 - 1
+        (obs0, _, te0, tr0, info0), (obs1, _, te1, tr1, info1) = (env.step(a) for env in envs)
+        assert torch.equal(te0, te1) and torch.equal(tr0, tr1)
+        torch.testing.assert_close(obs1, obs0, atol=1e-4, rtol=1e-4)
+        torch.testing.assert_close(info1["disc_obs"], info0["disc_obs"], atol=1e-4, rtol=1e-4)
+        resets += int((te0 | tr0).sum())
+    assert resets > 0 and bool(envs[0].from_reference.any()), "test setup: reference-state resets must happen"
+
+
 def test_frame_history_ring_buffer():
     from unimax.envs.history import FrameHistory
 

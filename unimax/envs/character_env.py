@@ -34,7 +34,6 @@ import torch
 
 from unimax.character import load_character
 from unimax.character.character import Character
-from unimax.character.kinematics import forward_kinematics
 from unimax.data.fetch import resolve_motion_source
 from unimax.envs.config import CharacterEnvConfig
 from unimax.envs.history import FrameHistory
@@ -111,11 +110,12 @@ class CharacterEnv:
         self.num_actions = ch.num_dofs
         self._policy_obs = policy_observation
         self._disc_obs = functools.partial(discriminator_observation, ch)
-        self._kinematics = forward_kinematics  # of the reference states behind RSI starts
+        self._reference_state = motion_lib.state if motion_lib is not None else None  # the states behind RSI starts
         if cfg.compile_observations:
             self._policy_obs = torch.compile(policy_observation, dynamic=True)
             self._disc_obs = torch.compile(self._disc_obs, dynamic=True)
-            self._kinematics = torch.compile(forward_kinematics, dynamic=True)
+            if motion_lib is not None:  # interpolation and forward kinematics in one compiled function
+                self._reference_state = torch.compile(motion_lib.state, dynamic=True)
         self.obs_size = policy_observation_size(ch)
         self.disc_obs_size = discriminator_observation_size(ch)
         self._key_bodies = torch.as_tensor(ch.key_body_indices, dtype=torch.long, device=dev)
@@ -355,7 +355,7 @@ class CharacterEnv:
             back = torch.arange(h, dtype=torch.float64, device=ml.device) * self.dt
             t = (times[ref_rows].to(ml.device).unsqueeze(1) - back).reshape(-1)
             c = clips[ref_rows].to(ml.device).unsqueeze(1).expand(-1, h).reshape(-1)
-            s = ml.state(c, t, self._kinematics)  # (n_ref * H): the start state, then the frames behind it
+            s = self._reference_state(c, t)  # (n_ref * H): the start state, then the frames behind it
             start = torch.arange(ref_rows.numel(), device=ml.device) * h
             for dst, src in (
                 (root_pos, s.root_pos),

@@ -18,7 +18,6 @@ import hashlib
 import math
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import torch
@@ -206,14 +205,10 @@ class MotionLib:
         start = self.clip_start[clip_ids]
         return start + f0, start + f1, blend
 
-    def state(self, clip_ids: Tensor, times: Tensor, kinematics: Callable = forward_kinematics) -> MotionState:
+    def state(self, clip_ids: Tensor, times: Tensor) -> MotionState:
         """Interpolated state: root and joint angles and all velocities linearly, root rotation by
         slerp; body positions and rotations by forward kinematics of the interpolated pose, so a
-        state between frames is one the character can actually take.
-
-        ``kinematics``: the forward-kinematics function, e.g. a ``torch.compile`` of
-        :func:`~unimax.character.kinematics.forward_kinematics` (the environment's, when it
-        compiles its observations)."""
+        state between frames is one the character can actually take."""
         f0, f1, blend = self.frame_blend(clip_ids, times)
         b = blend.to(self.dtype)
         out = {}
@@ -227,7 +222,7 @@ class MotionLib:
                 out[f.name] = rot.quat_slerp(a0, a1, w.expand(a0.shape[:-1] + (1,)))
             else:
                 out[f.name] = a0 + w * (a1 - a0)
-        out["body_pos"], out["body_rot"] = kinematics(self.character, out["root_pos"], out["root_rot"], out["dof_pos"])
+        out["body_pos"], out["body_rot"] = forward_kinematics(self.character, out["root_pos"], out["root_rot"], out["dof_pos"])
         return MotionState(**out)
 
     # ----------------------------------------------------------------- windows
