@@ -17,7 +17,7 @@ import torch
 from unimax.character import load_character
 from unimax.eval.config import EvalConfig
 from unimax.eval.rollout import SkillClock
-from unimax.eval.subjects import DETERMINISTIC_BY_DEFAULT, REFERENCE_SUBJECTS, PolicySubject, SkillSpace, Subject, reference_subject
+from unimax.eval.subjects import REFERENCE_SUBJECTS, PolicySubject, SkillSpace, Subject, reference_subject
 
 Tensor = torch.Tensor
 TRAINER_FORMAT = "unimax.trainer/1"
@@ -144,7 +144,7 @@ def load_subject(spec: str, motion_lib, space: SkillSpace, cfg: EvalConfig) -> S
     if space.centers is not None and not torch.allclose(space.centers, state["centers"].to(torch.float32), atol=1e-6):
         raise ValueError(f"{spec}: the checkpoint's centers differ from the encoder artifact's; evaluate it with the encoder it was trained with")
     policy = CheckpointPolicy(state, motion_lib.character, seed=cfg.seed)
-    desc = f"UniMax checkpoint {spec} ({state.get('samples', 0):,} samples, iteration {state.get('iteration', 0)}); {DETERMINISTIC_BY_DEFAULT}"
+    desc = f"UniMax checkpoint {spec} ({state.get('samples', 0):,} samples, iteration {state.get('iteration', 0)})"
     subject = PolicySubject(checkpoint_name(spec), policy, motion_lib.character, motion_lib, desc, cfg.sim_threads, cfg.seed)
     subject.trained_samples = int(state.get("samples", 0))
     return subject

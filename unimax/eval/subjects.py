@@ -66,27 +66,30 @@ class StillSubject:
         return traj
 
 
-DETERMINISTIC_BY_DEFAULT = "deterministic actions unless a protocol below says sampled"  # ends a policy's description
-
-
 class PolicySubject:
     """A low-level policy simulated in a fresh evaluation environment per request."""
 
     def __init__(self, name: str, policy: Policy, character, motion_lib, description: str = "", sim_threads: int = 0, seed: int = 0) -> None:
         self.name = name
-        self.description = description
+        self.about = description  # what the policy is; `description` adds how it acts
         self.policy = policy
         self.character = character
         self.motion_lib = motion_lib
         self.sim_threads = int(sim_threads)
         self.seed = int(seed)
 
+    @property
+    def description(self) -> str:
+        """What the policy is and how it acts (protocols that sample act through :meth:`sampling`)."""
+        sampled = not getattr(self.policy, "deterministic", True)
+        mode = "sampled actions" if sampled else "deterministic actions unless a protocol below says sampled"
+        return f"{self.about}; {mode}" if self.about else mode
+
     def sampling(self) -> "PolicySubject":
         """The same policy acting with actions drawn from its Gaussian (its own std), as in training."""
         policy = copy.copy(self.policy)
         policy.deterministic = False
-        description = self.description.replace(DETERMINISTIC_BY_DEFAULT, "sampled actions")
-        return PolicySubject(self.name, policy, self.character, self.motion_lib, description, self.sim_threads, self.seed)
+        return PolicySubject(self.name, policy, self.character, self.motion_lib, self.about, self.sim_threads, self.seed)
 
     def generate(self, z: Tensor, start: StartSpec, steps: int, use_progress: Tensor | None = None, record: tuple[str, ...] = COMPACT_FIELDS) -> Trajectory:
         env = make_eval_env(self.character, self.motion_lib, z.shape[0], steps, threads=self.sim_threads, seed=self.seed)
