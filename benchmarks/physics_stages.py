@@ -9,7 +9,9 @@ one process, the time per control step of
 
 - raw: the character model, ``step(nstep)``;
 - raw + final stage: the same with ``stage=mjSTAGE_VEL``;
-- env physics: the environment's model (with ground sensors), ``stage=mjSTAGE_VEL``;
+- sensors + final stage: the environment's model (with ground sensors), ``stage=mjSTAGE_VEL``;
+- env physics: the same on a ``persistent`` batch (the environment's default), whose next
+  step starts from the final stage instead of recomputing it;
 
 with the same random PD targets. The last line, ``ratio: X``, is raw / env physics: the
 throughput ratio the environment would reach if everything outside the physics were free.
@@ -47,8 +49,8 @@ def main() -> int:
     offset, scale = character.pd_target_offset_scale()
     rng = np.random.default_rng(0)
 
-    def batch(model: mujoco.MjModel) -> mujoco.batch.Batch:
-        b = mujoco.batch.Batch(model, nsim=args.envs, nthread=args.threads)
+    def batch(model: mujoco.MjModel, persistent: bool = False) -> mujoco.batch.Batch:
+        b = mujoco.batch.Batch(model, nsim=args.envs, nthread=args.threads, persistent=persistent)
         b.bind("qpos")[:] = character.standing_qpos()
         b.forward()
         return b
@@ -56,7 +58,8 @@ def main() -> int:
     cases = {
         "raw": (batch(character.model), NONE),
         "raw + final stage": (batch(character.model), VEL),
-        "env physics (sensors + final stage)": (batch(build_sim_model(character, 120.0)), VEL),
+        "sensors + final stage": (batch(build_sim_model(character, 120.0)), VEL),
+        "env physics (persistent: + sensors)": (batch(build_sim_model(character, 120.0), persistent=True), VEL),
     }
     times: dict[str, list[float]] = {name: [] for name in cases}
     for _ in range(args.rounds):
@@ -73,7 +76,7 @@ def main() -> int:
     for name, t in times.items():
         rel = statistics.median((np.array(t) / raw).tolist())
         print(f"{name:38s} {1e3 * statistics.median(t):7.1f} ms per control step   x{rel:.3f} of raw (median of per-round ratios)")
-    ratio = statistics.median((raw / np.array(times["env physics (sensors + final stage)"])).tolist())
+    ratio = statistics.median((raw / np.array(times["env physics (persistent: + sensors)"])).tolist())
     print(f"ratio: {ratio:.3f}")
     return 0
 

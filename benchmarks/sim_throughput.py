@@ -89,6 +89,7 @@ def main() -> int:
     parser.add_argument("--compile", type=int, default=1, choices=(0, 1), help="torch.compile the observation functions (CharacterEnvConfig.compile_observations)")
     parser.add_argument("--disc-history", type=int, default=CharacterEnvConfig.disc_history, help="discriminator frames per observation (CharacterEnvConfig.disc_history; the paper's pair: 2)")
     parser.add_argument("--torch-threads", type=int, default=CharacterEnvConfig.torch_threads, help="torch threads inside env.step (CharacterEnvConfig.torch_threads)")
+    parser.add_argument("--persistent", type=int, default=int(CharacterEnvConfig.persistent_physics), choices=(0, 1), help="one MjData per simulation (CharacterEnvConfig.persistent_physics; the raw reference is never persistent)")
     args = parser.parse_args()
 
     character = load_character(args.character)
@@ -117,6 +118,7 @@ def main() -> int:
         seed=args.seed,
         torch_threads=args.torch_threads,
         disc_history=args.disc_history,
+        persistent_physics=bool(args.persistent),
     )
     # memory of the environment itself (an eager one: torch.compile's one-off memory is not per environment)
     probe = CharacterEnv(CharacterEnvConfig(**cfg), motion_lib=motion_lib, character=character)

@@ -251,3 +251,15 @@ def test_load_character_names_paths_and_cache():
     assert c.body_index("pelvis") == 0
     with pytest.raises(ValueError):
         c.kp[0] = 1.0  # shared through the cache: read-only
+
+
+def test_rotated_body_frames_are_refused(tmp_path):
+    """Forward kinematics, the observations and the motion files assume identity body frames."""
+    text = BUILTIN_CHARACTERS["humanoid"].read_text()
+    root = ET.fromstring(text)
+    arm = next(b for b in root.iter("body") if b.get("name") == "left_upper_arm")
+    arm.set("euler", "0 0 30")
+    path = tmp_path / "turned.xml"
+    path.write_text(ET.tostring(root, encoding="unicode"))
+    with pytest.raises(ValueError, match=r"turned\.xml.*left_upper_arm.*identity body frames"):
+        Character(path)

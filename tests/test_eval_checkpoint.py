@@ -94,7 +94,8 @@ def test_checkpoint_subject_rolls_out_and_refuses_other_datasets(tmp_path, lib):
     sampled = subject.sampling()  # actions from the policy's Gaussian: rollouts differ, the original stays deterministic
     starts = StartSpec.reference(torch.tensor([0, 0]))
     a, b = sampled.generate(centers[[0, 0]], starts, 6), subject.generate(centers[[0, 0]], starts, 6)
-    assert not torch.equal(a.body_pos[0], a.body_pos[1]) and torch.equal(b.body_pos[0], b.body_pos[1])
+    # a batched MLP may round identical rows differently (~1e-7 in an action), so "equal" is to float32 drift
+    assert (a.body_pos[0] - a.body_pos[1]).abs().max() > 1e-3 and (b.body_pos[0] - b.body_pos[1]).abs().max() < 1e-4
     assert subject.policy.deterministic and "sampled actions" in sampled.description
 
     other = tmp_path / "other"

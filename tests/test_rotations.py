@@ -78,3 +78,25 @@ def test_log_velocity_of_constant_rate():
     q1 = rot.quat_from_axis_angle(axis, torch.tensor(0.5, dtype=torch.float64))
     w = rot.quat_log_velocity(q0, q1, 0.1)
     assert torch.allclose(w, torch.tensor([0.0, 2.0, 0.0], dtype=torch.float64), atol=1e-12)
+
+
+def test_tan_norm_is_the_rotated_x_and_z_axes():
+    q = _random_quats(300, 8)
+    ex = torch.tensor([1.0, 0.0, 0.0], dtype=torch.float64).expand(300, 3)
+    ez = torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64).expand(300, 3)
+    expected = torch.cat([rot.quat_rotate(q, ex), rot.quat_rotate(q, ez)], dim=-1)
+    assert torch.allclose(rot.quat_to_tan_norm(q), expected, atol=1e-12)
+
+
+def test_heading_cos_sin_and_rotation_about_z_match_the_heading_quaternion():
+    q = _random_quats(300, 9)
+    cos, sin = rot.heading_cos_sin(q)
+    angle = rot.heading_angle(q)
+    assert torch.allclose(cos, torch.cos(angle), atol=1e-12) and torch.allclose(sin, torch.sin(angle), atol=1e-12)
+    v = torch.randn(300, 3, dtype=torch.float64, generator=torch.Generator().manual_seed(10))
+    assert torch.allclose(rot.rotate_about_z(v, cos, -sin), rot.quat_rotate(rot.heading_quat_inverse(q), v), atol=1e-12)
+    # x axis turned straight up: no heading, as atan2(0, 0) = 0
+    up = rot.quat_from_axis_angle(torch.tensor([[0.0, 1.0, 0.0]], dtype=torch.float64), torch.tensor([-math.pi / 2], dtype=torch.float64))
+    assert torch.allclose(rot.quat_rotate(up, torch.tensor([[1.0, 0.0, 0.0]], dtype=torch.float64)), torch.tensor([[0.0, 0.0, 1.0]], dtype=torch.float64), atol=1e-12)
+    c, s = rot.heading_cos_sin(up)
+    assert abs(float(c) - 1.0) < 1e-6 and abs(float(s)) < 1e-6

@@ -148,6 +148,10 @@ class Character:
         self.parent_indices = _readonly(np.array([-1] + [pos_of[int(m.body_parentid[b])] for b in ids[1:]], dtype=np.int64))
         self.local_offsets = _readonly(m.body_pos[ids])
         self.num_bodies = len(ids)
+        # Forward kinematics composes joint rotations only: a body frame turned against its parent would be lost.
+        turned = [self.body_names[i] for i, b in enumerate(ids[1:], start=1) if not np.allclose(m.body_quat[b], [1.0, 0.0, 0.0, 0.0])]
+        if turned:
+            raise ValueError(f"{self.mjcf_path}: bodies {turned} are rotated against their parents (body quat/euler); unimax needs identity body frames")
 
     def _build_joints(self, m: mujoco.MjModel) -> None:
         """Group the character's hinges by body into JointSpecs."""

@@ -37,6 +37,8 @@ class _Plan:
     hinge_slots: Tensor  # (K, B) long: DoF of body b's k-th hinge, or D (the identity) where it has fewer
     levels: tuple[tuple[Tensor, Tensor], ...]  # (bodies, their parents) as long tensors, per depth 1, 2, ...
     offsets: np.ndarray  # (B, 3) body origins in their parents' frames
+    joint_bodies: Tensor  # (J,) long: the body of every joint, in character.joints order
+    joint_parents: Tensor  # (J,) long: their parent bodies
 
 
 _PLANS: "weakref.WeakKeyDictionary[Character, _Plan]" = weakref.WeakKeyDictionary()
@@ -60,7 +62,11 @@ def _plan(character: Character) -> _Plan:
         levels = tuple(
             (torch.as_tensor(np.flatnonzero(depth == k)), torch.as_tensor(parents[depth == k])) for k in range(1, int(depth.max(initial=0)) + 1)
         )
-        plan = _PLANS[character] = _Plan(axes, torch.as_tensor(slots), levels, np.array(character.local_offsets, dtype=np.float64))
+        joint_bodies = np.array([j.body_index for j in character.joints], dtype=np.int64)
+        plan = _PLANS[character] = _Plan(
+            axes, torch.as_tensor(slots), levels, np.array(character.local_offsets, dtype=np.float64),
+            torch.as_tensor(joint_bodies), torch.as_tensor(parents[joint_bodies]),
+        )
     return plan
 
 
@@ -83,6 +89,20 @@ def local_rotations_from_dofs(character: Character, dof_pos: Tensor) -> Tensor:
     for k in range(1, slots.shape[0]):
         q = rot.quat_mul(q, hinges[..., slots[k], :])
     return q
+
+
+def joint_rotations_from_body_rotations(character: Character, body_rot: Tensor) -> Tensor:
+    """Local rotation (xyzw) of every joint's body, in ``character.joints`` order: (..., B, 4) → (..., J, 4).
+
+    A body's rotation is its parent's times its local rotation (the character's bodies have
+    no fixed frame offsets: :func:`forward_kinematics`), so the local one is the parent's
+    conjugate times the body's. From world rotations this costs one product per joint,
+    against sines, cosines and hinge products from the joint angles
+    (:func:`local_rotations_from_dofs`, which gives the same rotations).
+    """
+    plan = _plan(character)
+    bodies, parents = plan.joint_bodies.to(body_rot.device), plan.joint_parents.to(body_rot.device)
+    return rot.quat_mul(rot.quat_conjugate(body_rot[..., parents, :]), body_rot[..., bodies, :])
 
 
 def forward_kinematics(character: Character, root_pos: Tensor, root_rot: Tensor, dof_pos: Tensor) -> tuple[Tensor, Tensor]:

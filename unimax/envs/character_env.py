@@ -94,7 +94,7 @@ class CharacterEnv:
         self.motion_lib = motion_lib
         self.sim = sim if sim is not None else make_sim(
             cfg.backend, self.character, cfg.num_envs, threads=cfg.threads, sim_hz=cfg.sim_hz, state_limit=cfg.state_limit, mjx_impl=cfg.mjx_impl,
-            mjx_match_mujoco=cfg.mjx_match_mujoco,
+            mjx_match_mujoco=cfg.mjx_match_mujoco, persistent=cfg.persistent_physics,
         )
         if abs(self.sim.physics_dt - 1.0 / cfg.sim_hz) > 1e-12:
             raise ValueError(f"sim physics_dt {self.sim.physics_dt} does not match cfg.sim_hz {cfg.sim_hz}")
@@ -296,15 +296,15 @@ class CharacterEnv:
         groups = frames + list(disc_only or [])
         if len(groups) == 1:
             f = groups[0]
-            disc = self._disc_frame(f.root_pos, f.root_rot, f.root_vel, f.root_ang_vel, f.dof_pos, f.dof_vel, f.body_pos[:, self._key_bodies])
+            disc = self._disc_frame(f.root_pos, f.root_rot, f.root_vel, f.root_ang_vel, f.body_rot, f.dof_vel, f.body_pos[:, self._key_bodies])
         else:
             cat = lambda name: torch.cat([getattr(g, name).to(device=self.device, dtype=torch.float32) for g in groups])  # noqa: E731
             key_pos = torch.cat([g.body_pos[:, self._key_bodies].to(device=self.device, dtype=torch.float32) for g in groups])
-            disc = self._disc_frame(cat("root_pos"), cat("root_rot"), cat("root_vel"), cat("root_ang_vel"), cat("dof_pos"), cat("dof_vel"), key_pos)
+            disc = self._disc_frame(cat("root_pos"), cat("root_rot"), cat("root_vel"), cat("root_ang_vel"), cat("body_rot"), cat("dof_vel"), key_pos)
         return obs, disc
 
-    def _disc_frame(self, root_pos: Tensor, root_rot: Tensor, root_vel: Tensor, root_ang_vel: Tensor, dof_pos: Tensor, dof_vel: Tensor, key_pos: Tensor) -> Tensor:
-        return self._disc_obs(root_pos, root_rot, root_vel, root_ang_vel, dof_pos, dof_vel, key_pos)
+    def _disc_frame(self, root_pos: Tensor, root_rot: Tensor, root_vel: Tensor, root_ang_vel: Tensor, body_rot: Tensor, dof_vel: Tensor, key_pos: Tensor) -> Tensor:
+        return self._disc_obs(root_pos, root_rot, root_vel, root_ang_vel, body_rot, dof_vel, key_pos)
 
     def _compute_terminated(self, frame: SimFrame) -> Tensor:
         """ASE's ``compute_humanoid_reset``: falls count from the second step of an episode on."""

@@ -26,6 +26,9 @@ class CharacterEnvConfig:
     mjx_match_mujoco: bool = True  # mjx "jax": MuJoCo's box-plane contacts and saturated-servo damping (unimax.sim.mjx_parity)
     num_envs: int = 1024
     threads: int = 0  # mujoco backend worker threads (0: all CPUs)
+    # mujoco backend: one MjData per simulation, so a step reuses the stages computed at the end
+    # of the previous one (5-8% less physics time; ~240 MB per 1024 warriors instead of ~8 MB)
+    persistent_physics: bool = True
     sim_hz: float = 120.0
     control_hz: float = 30.0
     episode_length: int = 300  # control steps; an episode is truncated after this many

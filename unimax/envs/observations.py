@@ -12,8 +12,11 @@ demonstration and policy samples comparable for the discriminator and the encode
   frame, every joint's local rotation (tan-norm), joint velocities, key-body positions
   relative to the root in the heading frame (warrior: 140-D).
 
-Joint rotations come from the hinge angles by composing the hinges (exact), where ASE
-reads a 3-DoF joint's angles as an exponential map (an approximation).
+Joint rotations are the exact local rotations of the joints' bodies (from the world body
+rotations), where ASE reads a 3-DoF joint's angles as an exponential map (an
+approximation). Rotations into the heading frame are rotations about z by minus the
+heading, written out with its cosine and sine: the same numbers as ASE's heading
+quaternions in a fraction of the operations, which matters as these run every step.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from __future__ import annotations
 import torch
 
 from unimax.character.character import Character
-from unimax.character.kinematics import local_rotations_from_dofs
+from unimax.character.kinematics import joint_rotations_from_body_rotations
 from unimax.motion import rotations as rot
 
 Tensor = torch.Tensor
@@ -40,14 +43,17 @@ def policy_observation(body_pos: Tensor, body_rot: Tensor, body_vel: Tensor, bod
     """(N, B, ·) world body states → (N, 1 + 3(B-1) + 12B) observation."""
     n, b = body_pos.shape[:2]
     root_pos = body_pos[:, 0]
-    heading_inv = rot.heading_quat_inverse(body_rot[:, 0])
-    h = heading_inv.unsqueeze(1).expand(n, b, 4)
-    local_pos = rot.quat_rotate(h, body_pos - root_pos.unsqueeze(1))[:, 1:]
-    local_rot = rot.quat_to_tan_norm(rot.quat_mul(h, body_rot))
-    local_vel = rot.quat_rotate(h, body_vel)
-    local_ang_vel = rot.quat_rotate(h, body_ang_vel)
+    cos, sin = rot.heading_cos_sin(body_rot[:, 0])
+    cos, sin = cos.unsqueeze(1), -sin.unsqueeze(1)  # per body: the rotation by minus the heading
+
+    def unyaw(v: Tensor) -> Tensor:  # (N, B, 3) world -> heading frame
+        return rot.rotate_about_z(v, cos, sin)
+
+    local_pos = unyaw(body_pos[:, 1:] - root_pos.unsqueeze(1))
+    tan_norm = rot.quat_to_tan_norm(body_rot)  # the axes of heading_inv * q are q's world axes, unyawed
+    local_rot = torch.cat([unyaw(tan_norm[..., 0:3]), unyaw(tan_norm[..., 3:6])], dim=-1)
     return torch.cat(
-        [root_pos[:, 2:3], local_pos.reshape(n, -1), local_rot.reshape(n, -1), local_vel.reshape(n, -1), local_ang_vel.reshape(n, -1)],
+        [root_pos[:, 2:3], local_pos.reshape(n, -1), local_rot.reshape(n, -1), unyaw(body_vel).reshape(n, -1), unyaw(body_ang_vel).reshape(n, -1)],
         dim=-1,
     )
 
@@ -58,21 +64,24 @@ def discriminator_observation(
     root_rot: Tensor,
     root_vel: Tensor,
     root_ang_vel: Tensor,
-    dof_pos: Tensor,
+    body_rot: Tensor,
     dof_vel: Tensor,
     key_body_pos: Tensor,
 ) -> Tensor:
-    """One frame of the AMP observation; all velocities given in the world frame."""
+    """One frame of the AMP observation; all velocities given in the world frame.
+
+    The joint rotations come from the world body rotations ``body_rot`` (N, B, 4), which
+    the simulator and MotionLib both provide, rather than from the joint angles.
+    """
     n = root_pos.shape[0]
-    heading_inv = rot.heading_quat_inverse(root_rot)
-    root_rot_obs = rot.quat_to_tan_norm(rot.quat_mul(heading_inv, root_rot))
-    local_vel = rot.quat_rotate(heading_inv, root_vel)
-    local_ang_vel = rot.quat_rotate(heading_inv, root_ang_vel)
-    joint_bodies = [j.body_index for j in character.joints]
-    joint_rot = local_rotations_from_dofs(character, dof_pos)[:, joint_bodies]
-    joint_obs = rot.quat_to_tan_norm(joint_rot).reshape(n, -1)
-    k = key_body_pos.shape[1]
-    key_local = rot.quat_rotate(heading_inv.unsqueeze(1).expand(n, k, 4), key_body_pos - root_pos.unsqueeze(1))
+    cos, sin = rot.heading_cos_sin(root_rot)
+    sin = -sin
+    root_axes = rot.quat_to_tan_norm(root_rot)
+    root_rot_obs = torch.cat([rot.rotate_about_z(root_axes[:, 0:3], cos, sin), rot.rotate_about_z(root_axes[:, 3:6], cos, sin)], dim=-1)
+    local_vel = rot.rotate_about_z(root_vel, cos, sin)
+    local_ang_vel = rot.rotate_about_z(root_ang_vel, cos, sin)
+    joint_obs = rot.quat_to_tan_norm(joint_rotations_from_body_rotations(character, body_rot)).reshape(n, -1)
+    key_local = rot.rotate_about_z(key_body_pos - root_pos.unsqueeze(1), cos.unsqueeze(1), sin.unsqueeze(1))
     return torch.cat([root_pos[:, 2:3], root_rot_obs, local_vel, local_ang_vel, joint_obs, dof_vel, key_local.reshape(n, -1)], dim=-1)
 
 
@@ -80,5 +89,5 @@ def discriminator_observation_from_state(character: Character, state) -> Tensor:
     """AMP observation of a :class:`~unimax.motion.motion_lib.MotionState`-like object."""
     keys = torch.tensor(character.key_body_indices, dtype=torch.long, device=state.body_pos.device)
     return discriminator_observation(
-        character, state.root_pos, state.root_rot, state.root_vel, state.root_ang_vel, state.dof_pos, state.dof_vel, state.body_pos[:, keys]
+        character, state.root_pos, state.root_rot, state.root_vel, state.root_ang_vel, state.body_rot, state.dof_vel, state.body_pos[:, keys]
     )

@@ -30,9 +30,10 @@ from unimax.eval.features import FrameFeatures, frame_features
 
 Tensor = torch.Tensor
 
-#: State fields recorded by default (enough for every protocol with the "amp" encoder feature).
-COMPACT_FIELDS: tuple[str, ...] = ("root_pos", "root_rot", "root_vel", "root_ang_vel", "dof_pos", "dof_vel", "body_pos")
-ALL_FIELDS: tuple[str, ...] = COMPACT_FIELDS + ("body_rot", "body_vel", "body_ang_vel")
+#: State fields recorded by default (enough for every protocol with the "amp" encoder feature,
+#: which reads the joint rotations off ``body_rot``).
+COMPACT_FIELDS: tuple[str, ...] = ("root_pos", "root_rot", "root_vel", "root_ang_vel", "dof_pos", "dof_vel", "body_pos", "body_rot")
+ALL_FIELDS: tuple[str, ...] = COMPACT_FIELDS + ("body_vel", "body_ang_vel")
 
 
 @dataclass

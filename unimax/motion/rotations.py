@@ -129,6 +129,30 @@ def heading_angle(q: Tensor) -> Tensor:
     return torch.atan2(fwd[..., 1], fwd[..., 0])
 
 
+def heading_cos_sin(q: Tensor) -> tuple[Tensor, Tensor]:
+    """Cosine and sine of :func:`heading_angle`, from the rotated x axis without atan2.
+
+    A rotated x axis pointing straight up or down has no heading: (1, 0), as atan2(0, 0) = 0.
+    """
+    x, y, z, w = q.unbind(-1)
+    fx = 1 - 2 * (y * y + z * z)
+    fy = 2 * (x * y + z * w)
+    r = torch.sqrt(fx * fx + fy * fy)
+    flat = r > 1e-12
+    r = torch.where(flat, r, torch.ones_like(r))
+    return torch.where(flat, fx / r, torch.ones_like(r)), torch.where(flat, fy / r, torch.zeros_like(r))
+
+
+def rotate_about_z(v: Tensor, cos: Tensor, sin: Tensor) -> Tensor:
+    """Rotate vectors v (..., 3) about the z axis by the angle with ``cos``, ``sin`` (shaped as v[..., 0]).
+
+    With the heading's cosine and minus its sine this maps world vectors into the
+    heading frame: what :func:`heading_quat_inverse` does, in four multiplications.
+    """
+    vx, vy, vz = v.unbind(-1)
+    return torch.stack([cos * vx - sin * vy, sin * vx + cos * vy, vz], dim=-1)
+
+
 def heading_quat(q: Tensor) -> Tensor:
     """Rotation about z by the heading of q."""
     axis = torch.zeros(q.shape[:-1] + (3,), dtype=q.dtype, device=q.device)
@@ -144,14 +168,19 @@ def heading_quat_inverse(q: Tensor) -> Tensor:
 
 
 def quat_to_tan_norm(q: Tensor) -> Tensor:
-    """6-D rotation feature: the rotated x (tangent) and z (normal) axes, as in ASE."""
-    ref = torch.zeros(q.shape[:-1] + (3,), dtype=q.dtype, device=q.device)
-    ref[..., 0] = 1.0
-    tan = quat_rotate(q, ref)
-    ref = torch.zeros_like(ref)
-    ref[..., 2] = 1.0
-    norm = quat_rotate(q, ref)
-    return torch.cat([tan, norm], dim=-1)
+    """6-D rotation feature: the rotated x (tangent) and z (normal) axes, as in ASE.
+
+    They are the first and third columns of the rotation matrix of the unit quaternion,
+    written out: no trigonometry and a few ops, which the observations run on every body.
+    """
+    x, y, z, w = q.unbind(-1)
+    return torch.stack(
+        [
+            1 - 2 * (y * y + z * z), 2 * (x * y + z * w), 2 * (x * z - y * w),
+            2 * (x * z + y * w), 2 * (y * z - x * w), 1 - 2 * (x * x + y * y),
+        ],
+        dim=-1,
+    )
 
 
 def quat_angle_between(a: Tensor, b: Tensor) -> Tensor:

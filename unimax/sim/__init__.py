@@ -24,12 +24,13 @@ def make_sim(
     state_limit: float = 1e4,
     mjx_impl: str = "jax",
     mjx_match_mujoco: bool = True,
+    persistent: bool = True,
 ) -> BatchedSim:
-    """Create ``num_envs`` simulations of ``character`` on ``backend``."""
+    """Create ``num_envs`` simulations of ``character`` on ``backend`` (``persistent``: mujoco only)."""
     if backend == "mujoco":
         from unimax.sim.mujoco_backend import MujocoBatchSim
 
-        return MujocoBatchSim(character, num_envs, threads=threads, sim_hz=sim_hz, fallback_qpos=fallback_qpos, state_limit=state_limit)
+        return MujocoBatchSim(character, num_envs, threads=threads, sim_hz=sim_hz, fallback_qpos=fallback_qpos, state_limit=state_limit, persistent=persistent)
     if backend == "mjx":
         from unimax.sim.mjx_backend import MjxSim
 

@@ -10,9 +10,11 @@ Two facts of ``mujoco.batch`` shape this module:
 - derived fields (``xpos``, ``cvel``, ``sensordata``...) are computed during a step
   for the state *before* its last substep. ``step(..., stage=mjSTAGE_VEL)`` computes
   the position and velocity stages at the new state, so what :meth:`state` reports
-  all belongs to one instant (with the ground sensors about 12% of the physics cost
-  of 4 substeps; ``persistent=True`` batches, which reuse those stages, were no faster
-  here and take ~250 KB per simulation).
+  all belongs to one instant. A ``persistent`` batch (one ``MjData`` per simulation,
+  ~240 KB each for the warrior) starts its next step from those stages instead of
+  recomputing them, so the final stage costs nothing: 5-8% less physics time per
+  control step at 1024 environments on 2 threads (``benchmarks/sim_throughput.py
+  --persistent 0/1``), which is why it is the default.
 - ``cvel`` is a spatial velocity [angular; linear] expressed at the subtree centre of
   mass of the body's kinematic tree (``subtree_com[body_rootid]``) with world axes.
   The linear velocity of a body's origin is ``v + w x (xpos - subtree_com[root])``.
@@ -64,6 +66,9 @@ class MujocoBatchSim:
             default: ``character.standing_qpos()``.
         state_limit: a simulation whose |qpos| or |qvel| exceeds this is counted as
             blown up (MuJoCo's own check uses 1e10).
+        persistent: one ``MjData`` per simulation, so that a step reuses the stages the
+            previous call computed (faster; ~240 KB per warrior simulation), instead of
+            one per thread (~8 KB per simulation).
     """
 
     def __init__(
@@ -74,6 +79,7 @@ class MujocoBatchSim:
         sim_hz: float = 120.0,
         fallback_qpos: np.ndarray | None = None,
         state_limit: float = 1e4,
+        persistent: bool = True,
     ) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
@@ -84,7 +90,7 @@ class MujocoBatchSim:
         self.state_limit = float(state_limit)
         self.num_failures = 0
         self.model = build_sim_model(character, sim_hz)
-        self.batch = mujoco.batch.Batch(self.model, nsim=self.num_envs, nthread=int(threads))
+        self.batch = mujoco.batch.Batch(self.model, nsim=self.num_envs, nthread=int(threads), persistent=bool(persistent))
         self.threads = self.batch.nthread
 
         fallback = character.standing_qpos() if fallback_qpos is None else np.asarray(fallback_qpos, dtype=np.float64)
