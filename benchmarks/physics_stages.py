@@ -7,7 +7,8 @@ the new state) on a model with one contact sensor per body; ``benchmarks/sim_thr
 raw reference steps the sensor-free model without it. This measures, in alternating rounds in
 one process, the time per control step of
 
-- raw: the character model, ``step(nstep)``;
+- raw: the character model, ``step(nstep)`` (the reference of ``sim_throughput.py``);
+- raw, persistent: the same on a ``persistent`` batch (what persistence alone changes);
 - raw + final stage: the same with ``stage=mjSTAGE_VEL``;
 - sensors + final stage: the environment's model (with ground sensors), ``stage=mjSTAGE_VEL``;
 - env physics: the same on a ``persistent`` batch (the environment's default), whose next
@@ -57,6 +58,7 @@ def main() -> int:
 
     cases = {
         "raw": (batch(character.model), NONE),
+        "raw, persistent": (batch(character.model, persistent=True), NONE),
         "raw + final stage": (batch(character.model), VEL),
         "sensors + final stage": (batch(build_sim_model(character, 120.0)), VEL),
         "env physics (persistent: + sensors)": (batch(build_sim_model(character, 120.0), persistent=True), VEL),
@@ -75,7 +77,7 @@ def main() -> int:
     raw = np.array(times["raw"])
     for name, t in times.items():
         rel = statistics.median((np.array(t) / raw).tolist())
-        print(f"{name:38s} {1e3 * statistics.median(t):7.1f} ms per control step   x{rel:.3f} of raw (median of per-round ratios)")
+        print(f"{name:36s} {1e3 * statistics.median(t):7.1f} ms per control step   x{rel:.3f} of raw (median of per-round ratios)")
     ratio = statistics.median((raw / np.array(times["env physics (persistent: + sensors)"])).tolist())
     print(f"ratio: {ratio:.3f}")
     return 0

@@ -179,6 +179,32 @@ def test_stepping_is_plain_mujoco_batch_bit_for_bit(warrior):
     assert touched > 0, "test setup: something must touch the ground"
 
 
+def test_persistent_batch_equals_plain_batch_through_resets_and_failures(warrior):
+    """A persistent batch (the default) starts a step from the stages of the previous call;
+    after partial resets and a blow-up that must still be plain stepping, bit for bit."""
+    n = 6
+    sims = [MujocoBatchSim(warrior, n, threads=2, persistent=p) for p in (True, False)]
+    s = random_state(warrior, n, seed=7, speed=0.5)
+    restart = random_state(warrior, 2, seed=8)
+    g = torch.Generator().manual_seed(2)
+    targets = [torch.randn(n, warrior.num_dofs, generator=g) * 0.3 for _ in range(12)]
+    for sim in sims:
+        sim.set_state(None, **s)
+        for k, t in enumerate(targets):
+            if k == 4:
+                sim.set_state(torch.tensor([1, 4]), **restart)
+            if k == 7:
+                sim.set_state(torch.tensor([2]), dof_vel=torch.full((1, warrior.num_dofs), 1e6))
+            if k == 9:
+                sim.set_state(torch.tensor([3]), root_vel=torch.tensor([[0.0, 0.0, 2.0]]))  # a partial write
+            sim.set_pd_targets(t)
+            sim.step(4)
+    a, b = sims
+    assert a.num_failures == b.num_failures == 1
+    assert torch.equal(a.qpos, b.qpos) and torch.equal(a.qvel, b.qvel)
+    assert torch.equal(a.state().body_pos, b.state().body_pos) and torch.equal(a.state().contact, b.state().contact)
+
+
 def test_blown_up_simulation_is_reset_and_counted_others_unaffected(warrior):
     n = 4
     s = random_state(warrior, n, seed=5, speed=0.5)

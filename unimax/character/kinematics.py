@@ -85,9 +85,9 @@ def local_rotations_from_dofs(character: Character, dof_pos: Tensor) -> Tensor:
     identity[..., 3] = 1.0
     hinges = torch.cat([hinges, identity], dim=-2)
     slots = plan.hinge_slots.to(dof_pos.device)
-    q = hinges[..., slots[0], :]
+    q = hinges.index_select(-2, slots[0])  # index_select: several times faster than x[..., idx, :] on the CPU
     for k in range(1, slots.shape[0]):
-        q = rot.quat_mul(q, hinges[..., slots[k], :])
+        q = rot.quat_mul(q, hinges.index_select(-2, slots[k]))
     return q
 
 
@@ -102,7 +102,7 @@ def joint_rotations_from_body_rotations(character: Character, body_rot: Tensor) 
     """
     plan = _plan(character)
     bodies, parents = plan.joint_bodies.to(body_rot.device), plan.joint_parents.to(body_rot.device)
-    return rot.quat_mul(rot.quat_conjugate(body_rot[..., parents, :]), body_rot[..., bodies, :])
+    return rot.quat_mul(rot.quat_conjugate(body_rot.index_select(-2, parents)), body_rot.index_select(-2, bodies))
 
 
 def forward_kinematics(character: Character, root_pos: Tensor, root_rot: Tensor, dof_pos: Tensor) -> tuple[Tensor, Tensor]:
@@ -120,9 +120,9 @@ def forward_kinematics(character: Character, root_pos: Tensor, root_rot: Tensor,
     quat[..., 0, :] = rot.quat_normalize(root_rot)
     for bodies, parents in plan.levels:
         bodies, parents = bodies.to(root_pos.device), parents.to(root_pos.device)
-        parent_rot = quat[..., parents, :]
-        pos[..., bodies, :] = pos[..., parents, :] + rot.quat_rotate(parent_rot, offsets[bodies].expand(batch + (bodies.numel(), 3)))
-        quat[..., bodies, :] = rot.quat_mul(parent_rot, local[..., bodies, :])
+        parent_rot = quat.index_select(-2, parents)
+        pos.index_copy_(-2, bodies, pos.index_select(-2, parents) + rot.quat_rotate(parent_rot, offsets[bodies].expand(batch + (bodies.numel(), 3))))
+        quat.index_copy_(-2, bodies, rot.quat_mul(parent_rot, local.index_select(-2, bodies)))
     return pos, quat
 
 

@@ -50,10 +50,8 @@ def quat_mul(a: Tensor, b: Tensor) -> Tensor:
 
 def quat_rotate(q: Tensor, v: Tensor) -> Tensor:
     """Rotate vectors v by unit quaternions q."""
-    q, v = torch.broadcast_tensors(q[..., :4], torch.cat([v, v[..., :1]], dim=-1))
-    v = v[..., :3]
     xyz, w = q[..., :3], q[..., 3:4]
-    t = 2.0 * torch.linalg.cross(xyz, v)
+    t = 2.0 * torch.linalg.cross(xyz, v)  # broadcasts q's and v's batch dimensions
     return v + w * t + torch.linalg.cross(xyz, t)
 
 

@@ -14,7 +14,9 @@ Two facts of ``mujoco.batch`` shape this module:
   ~240 KB each for the warrior) starts its next step from those stages instead of
   recomputing them, so the final stage costs nothing: 5-8% less physics time per
   control step at 1024 environments on 2 threads (``benchmarks/sim_throughput.py
-  --persistent 0/1``), which is why it is the default.
+  --persistent 0/1``), which is why it is the default. Writing a simulation's state
+  rows between calls is still safe: its next step equals plain stepping bit for bit
+  (tested through resets, partial writes and blow-ups).
 - ``cvel`` is a spatial velocity [angular; linear] expressed at the subtree centre of
   mass of the body's kinematic tree (``subtree_com[body_rootid]``) with world axes.
   The linear velocity of a body's origin is ``v + w x (xpos - subtree_com[root])``.
