@@ -27,7 +27,7 @@ class CharacterEnvConfig:
     num_envs: int = 1024
     threads: int = 0  # mujoco backend worker threads (0: all CPUs)
     # mujoco backend: one MjData per simulation, so a step reuses the stages computed at the end
-    # of the previous one (5-8% less physics time; ~240 MB per 1024 warriors instead of ~8 MB)
+    # of the previous one (about 5% less physics time; ~240 MB per 1024 warriors instead of ~8 MB)
     persistent_physics: bool = True
     sim_hz: float = 120.0
     control_hz: float = 30.0

@@ -75,7 +75,7 @@ def discriminator_observation(
     """
     n = root_pos.shape[0]
     cos, sin = rot.heading_cos_sin(root_rot)
-    sin = -sin
+    sin = -sin  # the rotation by minus the heading: world -> heading frame
     root_axes = rot.quat_to_tan_norm(root_rot)
     root_rot_obs = torch.cat([rot.rotate_about_z(root_axes[:, 0:3], cos, sin), rot.rotate_about_z(root_axes[:, 3:6], cos, sin)], dim=-1)
     local_vel = rot.rotate_about_z(root_vel, cos, sin)

@@ -12,7 +12,7 @@ Two facts of ``mujoco.batch`` shape this module:
   the position and velocity stages at the new state, so what :meth:`state` reports
   all belongs to one instant. A ``persistent`` batch (one ``MjData`` per simulation,
   ~240 KB each for the warrior) starts its next step from those stages instead of
-  recomputing them, so the final stage costs nothing: 5-8% less physics time per
+  recomputing them, so the final stage costs nothing: about 5% less physics time per
   control step at 1024 environments on 2 threads (``benchmarks/sim_throughput.py
   --persistent 0/1``), which is why it is the default. Writing a simulation's state
   rows between calls is still safe: its next step equals plain stepping bit for bit
