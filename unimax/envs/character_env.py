@@ -296,15 +296,12 @@ class CharacterEnv:
         groups = frames + list(disc_only or [])
         if len(groups) == 1:
             f = groups[0]
-            disc = self._disc_frame(f.root_pos, f.root_rot, f.root_vel, f.root_ang_vel, f.body_rot, f.dof_vel, f.body_pos[:, self._key_bodies])
+            disc = self._disc_obs(f.root_pos, f.root_rot, f.root_vel, f.root_ang_vel, f.body_rot, f.dof_vel, f.body_pos[:, self._key_bodies])
         else:
             cat = lambda name: torch.cat([getattr(g, name).to(device=self.device, dtype=torch.float32) for g in groups])  # noqa: E731
             key_pos = torch.cat([g.body_pos[:, self._key_bodies].to(device=self.device, dtype=torch.float32) for g in groups])
-            disc = self._disc_frame(cat("root_pos"), cat("root_rot"), cat("root_vel"), cat("root_ang_vel"), cat("body_rot"), cat("dof_vel"), key_pos)
+            disc = self._disc_obs(cat("root_pos"), cat("root_rot"), cat("root_vel"), cat("root_ang_vel"), cat("body_rot"), cat("dof_vel"), key_pos)
         return obs, disc
-
-    def _disc_frame(self, root_pos: Tensor, root_rot: Tensor, root_vel: Tensor, root_ang_vel: Tensor, body_rot: Tensor, dof_vel: Tensor, key_pos: Tensor) -> Tensor:
-        return self._disc_obs(root_pos, root_rot, root_vel, root_ang_vel, body_rot, dof_vel, key_pos)
 
     def _compute_terminated(self, frame: SimFrame) -> Tensor:
         """ASE's ``compute_humanoid_reset``: falls count from the second step of an episode on."""

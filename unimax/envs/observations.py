@@ -39,21 +39,30 @@ def discriminator_observation_size(character: Character) -> int:
     return 1 + 6 + 3 + 3 + 6 * len(character.joints) + character.num_dofs + 3 * len(character.key_body_names)
 
 
+def _minus_heading(root_rot: Tensor) -> tuple[Tensor, Tensor]:
+    """Cosine and sine of minus the heading: with :func:`rot.rotate_about_z`, world → heading frame."""
+    cos, sin = rot.heading_cos_sin(root_rot)
+    return cos, -sin
+
+
+def _tan_norm_in_heading_frame(q: Tensor, cos: Tensor, sin: Tensor) -> Tensor:
+    """Tan-norm of ``heading_inv * q``: q's rotated x and z axes, each turned into the heading frame."""
+    axes = rot.quat_to_tan_norm(q).unflatten(-1, (2, 3))
+    return rot.rotate_about_z(axes, cos.unsqueeze(-1), sin.unsqueeze(-1)).flatten(-2)
+
+
 def policy_observation(body_pos: Tensor, body_rot: Tensor, body_vel: Tensor, body_ang_vel: Tensor) -> Tensor:
     """(N, B, ·) world body states → (N, 1 + 3(B-1) + 12B) observation."""
-    n, b = body_pos.shape[:2]
+    n = body_pos.shape[0]
     root_pos = body_pos[:, 0]
-    cos, sin = rot.heading_cos_sin(body_rot[:, 0])
-    cos, sin = cos.unsqueeze(1), -sin.unsqueeze(1)  # per body: the rotation by minus the heading
-
-    def unyaw(v: Tensor) -> Tensor:  # (N, B, 3) world -> heading frame
-        return rot.rotate_about_z(v, cos, sin)
-
-    local_pos = unyaw(body_pos[:, 1:] - root_pos.unsqueeze(1))
-    tan_norm = rot.quat_to_tan_norm(body_rot)  # the axes of heading_inv * q are q's world axes, unyawed
-    local_rot = torch.cat([unyaw(tan_norm[..., 0:3]), unyaw(tan_norm[..., 3:6])], dim=-1)
+    cos, sin = _minus_heading(body_rot[:, 0])
+    cos, sin = cos.unsqueeze(1), sin.unsqueeze(1)  # the same rotation for every body
+    local_pos = rot.rotate_about_z(body_pos[:, 1:] - root_pos.unsqueeze(1), cos, sin)
+    local_rot = _tan_norm_in_heading_frame(body_rot, cos, sin)
+    local_vel = rot.rotate_about_z(body_vel, cos, sin)
+    local_ang_vel = rot.rotate_about_z(body_ang_vel, cos, sin)
     return torch.cat(
-        [root_pos[:, 2:3], local_pos.reshape(n, -1), local_rot.reshape(n, -1), unyaw(body_vel).reshape(n, -1), unyaw(body_ang_vel).reshape(n, -1)],
+        [root_pos[:, 2:3], local_pos.reshape(n, -1), local_rot.reshape(n, -1), local_vel.reshape(n, -1), local_ang_vel.reshape(n, -1)],
         dim=-1,
     )
 
@@ -74,10 +83,8 @@ def discriminator_observation(
     the simulator and MotionLib both provide, rather than from the joint angles.
     """
     n = root_pos.shape[0]
-    cos, sin = rot.heading_cos_sin(root_rot)
-    sin = -sin  # the rotation by minus the heading: world -> heading frame
-    root_axes = rot.quat_to_tan_norm(root_rot)
-    root_rot_obs = torch.cat([rot.rotate_about_z(root_axes[:, 0:3], cos, sin), rot.rotate_about_z(root_axes[:, 3:6], cos, sin)], dim=-1)
+    cos, sin = _minus_heading(root_rot)
+    root_rot_obs = _tan_norm_in_heading_frame(root_rot, cos, sin)
     local_vel = rot.rotate_about_z(root_vel, cos, sin)
     local_ang_vel = rot.rotate_about_z(root_ang_vel, cos, sin)
     joint_obs = rot.quat_to_tan_norm(joint_rotations_from_body_rotations(character, body_rot)).reshape(n, -1)
