@@ -1,17 +1,22 @@
-"""End-to-end UniMax trainer throughput next to the simulation-only throughput of the same envs.
+"""UniMax trainer throughput next to the simulation-only throughput of the same environments, per preset.
 
-    python benchmarks/train_throughput.py --envs 256 --iterations 3
+    python benchmarks/train_throughput.py --envs 1024
 
-For the cpu-small networks and the paper's (1024-1024-512) networks, in one process:
-(a) the environments stepped with random actions (what the physics + observations cost),
-(b) full trainer iterations (rollout with the policy, style rewards, PPO and discriminator
-updates). Prints samples/s of each, where the trainer's time goes, and ``ratio: X``
-(trainer / simulation, cpu-small networks) last.
+For each preset (default: ``cpu-small`` at its own environment count, then ``cpu-ss12`` at
+``--envs``), in one process and on the same data: (a) the environments stepped with random
+actions (what physics + observations cost), (b) full trainer iterations (rollout with the
+policy, style rewards, PPO and discriminator updates), with where the trainer's time goes.
+Then the samples per hour of the last preset against the first, and ``ratio: X`` last
+(trainer / simulation of the last preset).
+
+Data: the ``ss12`` Sword&Shield subset when ``--motions``/``--encoder`` are given (see
+configs/cpu-ss12.yaml), else the built-in clips with a quickly trained encoder.
 """
 
 from __future__ import annotations
 
 import argparse
+import tempfile
 import time
 
 import torch
@@ -20,13 +25,9 @@ from unimax.config import load_config
 from unimax.learning.unimax_config import UniMaxConfig
 from unimax.learning.unimax_trainer import UniMaxTrainer
 
-NETWORKS = {
-    "cpu-small": ["networks.actor_hidden=[256,128]", "networks.critic_hidden=[256,128]", "networks.disc_hidden=[256,128]"],
-    "paper": ["networks.actor_hidden=[1024,1024,512]", "networks.critic_hidden=[1024,1024,512]", "networks.disc_hidden=[1024,1024,512]"],
-}
-
 
 def sim_only(trainer: UniMaxTrainer, steps: int) -> float:
+    """Samples/s of the trainer's environments under uniform random actions."""
     env = trainer.env
     g = torch.Generator().manual_seed(0)
     env.step(torch.rand(env.num_envs, env.num_actions, generator=g) * 2 - 1)
@@ -37,35 +38,63 @@ def sim_only(trainer: UniMaxTrainer, steps: int) -> float:
 
 
 def trainer_rate(trainer: UniMaxTrainer, iterations: int) -> tuple[float, dict[str, float]]:
+    """Samples/s of whole iterations, and each section's share of their time."""
     trainer.iterate()  # warm-up
+    shares: dict[str, float] = {}
     t0 = time.perf_counter()
-    parts = {"collect": 0.0, "update": 0.0}
     for _ in range(iterations):
         stats = trainer.iterate()
-        parts["collect"] += stats["time/collect_s"]
-        parts["update"] += stats["time/update_s"]
+        for key, value in stats.items():
+            if key.startswith("time/") and key not in ("time/collect_s", "time/update_s"):
+                shares[key[5:-2]] = shares.get(key[5:-2], 0.0) + value
     total = time.perf_counter() - t0
     samples = iterations * trainer.cfg.horizon * trainer.env.num_envs
-    return samples / total, {k: v / total for k, v in parts.items()}
+    return samples / total, {k: v / total for k, v in shares.items()}
+
+
+def builtin_encoder(folder: str) -> str:
+    from unimax.cli import main
+    from unimax.motion.builtin_clips import builtin_manifest
+
+    main(["encoder", "train", "--motions", str(builtin_manifest()), "--out", folder, "--epochs", "200", "--quiet"])
+    return folder
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--encoder", default="runs/encoder_builtin", help="a stage-1 artifact of the built-in clips")
-    p.add_argument("--envs", type=int, default=256)
-    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--presets", nargs="+", default=["cpu-small", "cpu-ss12"], help="compared presets; the last one's ratio is printed last")
+    p.add_argument("--envs", type=int, default=1024, help="environments of every preset after the first (the first keeps its own)")
+    p.add_argument("--motions", default="", help="dataset (e.g. runs/ss12/manifest.yaml); default: the built-in clips")
+    p.add_argument("--encoder", default="", help="its stage-1 artifact (default: trained here on the built-in clips)")
     p.add_argument("--iterations", type=int, default=3)
+    p.add_argument("--sim-steps", type=int, default=32)
     args = p.parse_args()
-    ratios = {}
-    for name, nets in NETWORKS.items():
-        cfg = load_config(UniMaxConfig, "cpu-small", [f"encoder={args.encoder}", "out=/tmp/unimax_train_throughput", f"env.num_envs={args.envs}", f"env.threads={args.threads}", "torch_threads=1", *nets])
+    if bool(args.motions) != bool(args.encoder):
+        p.error("give --motions and --encoder together (or neither, for the built-in clips)")
+    encoder = args.encoder or builtin_encoder(tempfile.mkdtemp(prefix="unimax_bench_encoder_"))
+    rates: dict[str, float] = {}
+    ratio = float("nan")
+    for i, preset in enumerate(args.presets):
+        out = tempfile.mkdtemp(prefix="unimax_bench_run_")
+        overrides = [f"motions={args.motions}", f"encoder={encoder}", f"out={out}"]
+        if i > 0:
+            overrides.append(f"env.num_envs={args.envs}")
+        cfg = load_config(UniMaxConfig, preset, overrides)
         trainer = UniMaxTrainer(cfg, quiet=True)
-        sim = sim_only(trainer, cfg.horizon)
-        rate, parts = trainer_rate(trainer, args.iterations)
-        ratios[name] = rate / sim
-        print(f"{name:>9} networks: simulation only {sim:8.0f} samples/s | trainer {rate:8.0f} samples/s | "
-              f"rollout {parts['collect']:.0%} of trainer time, updates {parts['update']:.0%} | ratio {rate / sim:.3f}", flush=True)
-    print(f"ratio: {ratios['cpu-small']:.3f}")
+        sim = sim_only(trainer, args.sim_steps)
+        rate, shares = trainer_rate(trainer, args.iterations)
+        trainer.env.close()
+        rates[preset], ratio = rate, rate / sim
+        sections = ", ".join(f"{k} {v:.0%}" for k, v in shares.items())
+        print(
+            f"{preset:>10} ({cfg.env.num_envs} envs, actor {cfg.networks.actor_hidden}, {cfg.ppo.num_epochs} PPO epochs): simulation only "
+            f"{sim:7.0f} samples/s | trainer {rate:7.0f} samples/s ({rate * 3600 / 1e6:.1f}M/h) | time: {sections} | ratio {ratio:.3f}",
+            flush=True,
+        )
+    first, last = args.presets[0], args.presets[-1]
+    if first != last:
+        print(f"samples per hour, {last} / {first}: {rates[last] / rates[first]:.2f}x")
+    print(f"ratio: {ratio:.3f}")
 
 
 if __name__ == "__main__":

@@ -67,3 +67,13 @@ def test_override_syntax():
     assert parse_overrides(["a.b.c=1", "d=x"]) == {"a": {"b": {"c": 1}}, "d": "x"}
     with pytest.raises(ConfigError, match="key=value"):
         parse_overrides(["novalue"])
+
+
+def test_a_preset_with_broken_yaml_names_the_file_and_line(tmp_path):
+    from unimax.config import ConfigError, load_config
+    from unimax.learning.unimax_config import UniMaxConfig
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("ppo:\n  learning_rate: 0.1\n   clip: [0.2\n")
+    with pytest.raises(ConfigError, match=r"bad.yaml: not valid YAML at line 3, column \d+"):
+        load_config(UniMaxConfig, bad)

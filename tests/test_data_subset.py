@@ -44,3 +44,15 @@ def test_subset_refuses_ambiguous_missing_and_repeated_names(folder, tmp_path):
     with pytest.raises(FileNotFoundError, match="neither an existing path nor a known dataset"):
         write_subset_manifest(str(tmp_path / "nowhere"), ["idle"], out)
     assert not out.exists()
+
+
+def test_ss12_preset_names_twelve_distinct_sword_shield_clips(sword_shield_dir, tmp_path):
+    from unimax.cli import main
+    from unimax.data.subset import preset_clips
+
+    out = tmp_path / "ss12.yaml"
+    assert main(["data", "subset", str(sword_shield_dir), "--preset", "ss12", "--out", str(out)]) == 0
+    entries = resolve_dataset(out)
+    assert [short_clip_name(e.path.stem) for e in entries] == preset_clips("ss12")
+    assert len({e.path.read_bytes() for e in entries}) == 12  # no byte-identical twins among them
+    assert main(["data", "subset", str(sword_shield_dir), "--preset", "ss13", "--out", str(out)]) == 2

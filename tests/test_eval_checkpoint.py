@@ -27,18 +27,16 @@ def write_checkpoint(path: Path, lib, centers: torch.Tensor, seed: int = 0, prog
     """What ``UniMaxTrainer.state_dict`` stores, for the parts the evaluator reads."""
     from unimax.envs.observations import policy_observation_size
     from unimax.learning.checkpoint import save_checkpoint
-    from unimax.learning.networks import ActorCritic
     from unimax.learning.ppo import PPO
-    from unimax.learning.unimax_config import UniMaxConfig
+    from unimax.learning.unimax_config import UniMaxConfig, build_policy
 
     cfg = load_config(
         UniMaxConfig, None, ["networks.actor_hidden=[32]", "networks.critic_hidden=[32]", "skills.stage_length=0.5", f"skills.progress_space={progress_space}"]
     )
     torch.manual_seed(seed)
-    net = ActorCritic(
-        policy_observation_size(lib.character), lib.character.num_dofs, latent_dim=centers.shape[1], actor_hidden=[32], critic_hidden=[32],
-        normalize_values=cfg.networks.normalize_values, actor_out_gain=1.0,
-    )
+    net = build_policy(cfg.networks, policy_observation_size(lib.character), lib.character.num_dofs, centers.shape[1])
+    for layer in (net.actor[-1], net.critic[-1]):  # an output layer far from its near-zero initialization, so inputs matter
+        torch.nn.init.normal_(layer.weight)
     net.obs_normalizer.update(torch.randn(64, net.obs_dim))  # non-trivial statistics, which the evaluator must keep
     state = {
         "format": "unimax.trainer/1",
@@ -51,8 +49,10 @@ def write_checkpoint(path: Path, lib, centers: torch.Tensor, seed: int = 0, prog
         "dataset_hash": lib.dataset_hash(),
         "character": lib.character.name,
     }
-    if legacy:  # written before skills.progress_space existed (those runs added φ before normalizing)
+    if legacy:  # written before skills.progress_space and networks.latent_scale existed: φ before normalizing, z unscaled
         del state["config"]["skills"]["progress_space"]
+        del state["config"]["networks"]["latent_scale"]
+        net.latent_scale = 1.0
     save_checkpoint(path / "checkpoint.pt", state)
     return {"net": net, "cfg": cfg}
 

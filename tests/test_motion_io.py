@@ -128,3 +128,18 @@ def test_manifest_parsing(tmp_path):
         read_manifest(tmp_path / "bad.yaml")
     with pytest.raises(FileNotFoundError, match="nowhere"):
         resolve_dataset(tmp_path / "nowhere")
+
+
+@pytest.mark.parametrize(
+    "body,match",
+    [
+        ("motions:\n  - file: a.npz\n    weight: .nan\n", r"motions\[0\].weight must be a finite"),
+        ("motions:\n  - file: a.npz\n    weight: .inf\n", r"motions\[0\].weight must be a finite"),
+        ("motions:\n  - file: a.npz\n    weight: 0\n", "every weight is 0"),
+        ("motions:\n  - file: a.npz\n   weight: 1\n  bad", r"not valid YAML at line \d+, column \d+"),
+    ],
+)
+def test_manifest_refuses_unusable_weights_and_broken_yaml(tmp_path, body, match):
+    (tmp_path / "m.yaml").write_text(body)
+    with pytest.raises(MotionFormatError, match=f"m.yaml: {match}"):
+        read_manifest(tmp_path / "m.yaml")

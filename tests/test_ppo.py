@@ -201,6 +201,21 @@ def test_actor_critic_conditions_on_z_and_checks_shapes():
         ac.preprocess(torch.randn(5, 3))
 
 
+def test_latent_scale_gives_z_unit_variance_components_at_the_input():
+    """√d·z for unit vectors z in d dimensions has per-component variance 1, like normalized observations."""
+    from unimax.learning.networks import latent_scale_for
+
+    d = 64
+    z = torch.nn.functional.normalize(torch.randn(20000, d, generator=torch.Generator().manual_seed(0)), dim=-1)
+    assert latent_scale_for("sqrt_dim", d) == 8.0 and latent_scale_for("unit", d) == 1.0
+    with pytest.raises(ValueError, match="latent scale"):
+        latent_scale_for("big", d)
+    net = ActorCritic(5, 2, latent_dim=d, actor_hidden=[4], critic_hidden=[4], latent_scale=latent_scale_for("sqrt_dim", d))
+    inputs = net._inputs(torch.zeros(20000, 5), z)
+    assert torch.equal(inputs[:, 5:], z * 8.0)
+    assert inputs[:, 5:].var(dim=0).mean().item() == pytest.approx(1.0, abs=0.03)  # the raw unit vector's: 1/64
+
+
 def test_fixed_and_learned_log_std():
     fixed = ActorCritic(2, 3, actor_hidden=(4,), critic_hidden=(4,))
     assert torch.allclose(fixed.log_std, torch.full((3,), -2.9))

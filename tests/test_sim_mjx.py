@@ -123,3 +123,67 @@ def test_character_env_runs_on_the_mjx_backend(mjx_sim, warrior, sword_shield_li
         obs, rew, term, trunc, info = env.step(torch.zeros(N, env.num_actions, device=env.device))
     assert obs.shape == (N, 253) and torch.isfinite(obs).all()
     assert info["disc_obs"].shape == (N, 3, 140) and torch.isfinite(info["disc_obs"]).all()
+
+
+def _run_env(env, actions) -> list[torch.Tensor]:
+    out = []
+    for a in actions:
+        obs, _, term, trunc, info = env.step(a)
+        out += [obs.clone(), info["disc_obs"].clone(), env.sim.state().body_pos.clone(), term.clone(), trunc.clone(), env.clip_ids.clone()]
+    return out
+
+
+def test_env_checkpoint_resumes_exactly_on_the_mjx_backend(mjx_sim, warrior, sword_shield_lib, tmp_path):
+    """state_dict -> checkpoint file -> load_state_dict continues bit for bit, through episode resets."""
+    from unimax.envs.character_env import CharacterEnv
+    from unimax.envs.config import CharacterEnvConfig
+    from unimax.learning.checkpoint import load_checkpoint, save_checkpoint
+
+    cfg = CharacterEnvConfig(num_envs=N, backend="mjx", init_mode="hybrid", disc_history=3, episode_length=4, seed=3)
+    env = CharacterEnv(cfg, motion_lib=sword_shield_lib, character=warrior, sim=mjx_sim)
+    g = torch.Generator().manual_seed(0)
+    actions = [torch.rand(N, env.num_actions, generator=g) * 2 - 1 for _ in range(9)]
+    _run_env(env, actions[:3])
+    path = save_checkpoint(tmp_path / "env.pt", {"env": env.state_dict()})
+    first = _run_env(env, actions[3:])
+    env.load_state_dict(load_checkpoint(path)["env"])
+    again = _run_env(env, actions[3:])
+    assert any(t.any() for t in first[4::6]), "the resumed stretch should include episode resets"
+    for i, (a, b) in enumerate(zip(first, again)):
+        assert torch.equal(a, b), f"item {i % 6} of step {i // 6} differs after resume"
+
+
+def test_physics_state_moves_between_backends(mjx_sim, warrior, sword_shield_lib):
+    """The state contract is the same on both backends: MJX's state continues on mujoco.batch."""
+    cpu = MujocoBatchSim(warrior, N, threads=1)
+    clips, t0 = reference(sword_shield_lib, STARTS[:2])
+    ref = sword_shield_lib.state(clips, t0)
+    mjx_sim.set_state(None, ref.root_pos, ref.root_rot, ref.root_vel, ref.root_ang_vel, ref.dof_pos, ref.dof_vel)
+    cpu.load_state_dict(mjx_sim.state_dict())
+    assert torch.allclose(cpu.state().body_pos, mjx_sim.state().body_pos.cpu(), atol=1e-5)
+    assert cpu.num_failures == mjx_sim.num_failures
+    with pytest.raises(ValueError, match="'qpos' has shape"):
+        MujocoBatchSim(warrior, N + 1, threads=1).load_state_dict(mjx_sim.state_dict())
+
+
+def test_paper_preset_trains_checkpoints_and_resumes_on_mjx_at_tiny_size(tmp_path, sword_shield_dir):
+    """The `paper` preset (MJX backend, CALM's settings) shrunk to 2 environments: two iterations,
+    a checkpoint, and a resume that continues the counters, on the CPU."""
+    from unimax.cli import main
+    from unimax.learning.checkpoint import load_checkpoint
+
+    motions = tmp_path / "two.yaml"
+    assert main(["data", "subset", str(sword_shield_dir), "--clips", "RunForward", "Atk_SlashDown", "--out", str(motions)]) == 0
+    assert main(["encoder", "train", "--motions", str(motions), "--out", str(tmp_path / "enc"), "--epochs", "20", "--quiet"]) == 0
+    tiny = [
+        f"motions={motions}", f"encoder={tmp_path / 'enc'}", f"out={tmp_path / 'run'}", "env.num_envs=2", "horizon=4",
+        "networks.actor_hidden=[16]", "networks.critic_hidden=[16]", "networks.disc_hidden=[16]",
+        "disc.batch_size=8", "disc.mini_batches=1", "disc.replay_capacity=64", "ppo.num_mini_batches=2", "checkpoint_every=1",
+    ]
+    assert main(["train", "--preset", "paper", "--max-iterations", "2", "--quiet", *tiny]) == 0
+    assert load_checkpoint(tmp_path / "run" / "checkpoint.pt")["config"]["env"]["backend"] == "mjx"
+    assert main(["train", "--preset", "paper", "--resume", "--max-iterations", "1", "--quiet", *tiny]) == 0
+    state = load_checkpoint(tmp_path / "run" / "checkpoint.pt")
+    assert state["iteration"] == 3 and state["samples"] == 3 * 2 * 4
+    rows = (tmp_path / "run" / "scalars.csv").read_text().splitlines()
+    assert [r.split(",")[0] for r in rows[1:]] == ["8", "16", "24"]

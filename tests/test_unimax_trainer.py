@@ -135,3 +135,99 @@ def test_a_budget_that_is_not_whole_rollouts_ends_cleanly(builtin_encoder, tmp_p
     trainer.train()
     assert trainer.samples == 128 and trainer.iteration == 2
     assert load_checkpoint(tmp_path / "checkpoint.pt")["samples"] == 128
+
+
+# ---------------------------------------------------------------- the run folder (unimax.learning.run_folder)
+
+
+def _scalar_column(run: Path, name: str) -> list[float]:
+    from unimax.learning.run_log import read_scalars
+
+    return read_scalars(run / "scalars.csv")[name]
+
+
+def test_a_new_run_into_a_run_folder_is_refused_and_overwrite_starts_clean(builtin_encoder, tmp_path):
+    from unimax.learning.run_folder import RunFolderError
+    from unimax.learning.unimax_trainer import train_from_config
+
+    cfg = _config(builtin_encoder, tmp_path, "snapshot_every=1")
+    train_from_config(cfg, quiet=True, max_iterations=3)
+    before = (tmp_path / "scalars.csv").read_text()
+    with pytest.raises(RunFolderError, match=f"{tmp_path}.*--resume.*--overwrite"):
+        train_from_config(cfg, quiet=True, max_iterations=1)
+    assert (tmp_path / "scalars.csv").read_text() == before and load_checkpoint(tmp_path / "checkpoint.pt")["iteration"] == 3
+
+    (tmp_path / "notes.txt").write_text("mine")  # not the run's: overwrite must leave it
+    train_from_config(cfg, quiet=True, max_iterations=1, overwrite=True)
+    assert load_checkpoint(tmp_path / "checkpoint.pt")["iteration"] == 1
+    assert _scalar_column(tmp_path, "samples") == [64.0]
+    assert [p.name for p in (tmp_path / "snapshots").glob("*.pt")] == ["iter_000001.pt"]
+    assert (tmp_path / "notes.txt").read_text() == "mine"
+    assert "out: " in (tmp_path / "config.yaml").read_text()
+
+
+def test_resume_after_a_kill_cuts_the_logs_back_to_the_checkpoint(builtin_encoder, tmp_path, monkeypatch):
+    """Killed while saving at iteration 4 (checkpoint of iteration 2 on disk): the resumed logs hold every iteration once."""
+    from unimax.learning.unimax_trainer import train_from_config
+
+    cfg = _config(builtin_encoder, tmp_path, "checkpoint_every=2", "snapshot_every=1")
+    real_save = UniMaxTrainer.save
+
+    def save_or_die(self):
+        if self.iteration == 4:
+            (self.out / ".checkpoint.pt.k1ll3d_x.tmp.pt").write_bytes(b"")  # what a kill mid-write leaves
+            raise KeyboardInterrupt
+        return real_save(self)
+
+    monkeypatch.setattr(UniMaxTrainer, "save", save_or_die)
+    with pytest.raises(KeyboardInterrupt):
+        train_from_config(cfg, quiet=True, max_iterations=5)
+    assert _scalar_column(tmp_path, "samples") == [64.0, 128.0, 192.0, 256.0]  # iteration 4's row is written, its save failed
+    assert len(list((tmp_path / "snapshots").glob("*.pt"))) == 3
+    monkeypatch.setattr(UniMaxTrainer, "save", real_save)
+
+    resumed = train_from_config(_config(builtin_encoder, tmp_path, "checkpoint_every=2", "snapshot_every=1", "ppo.learning_rate=0.001"), resume=True, quiet=True, max_iterations=2)
+    assert resumed.iteration == 4
+    assert _scalar_column(tmp_path, "samples") == [64.0, 128.0, 192.0, 256.0]
+    wall = _scalar_column(tmp_path, "wall_s")
+    assert all(b > a for a, b in zip(wall, wall[1:])), f"wall_s must keep growing across the resume: {wall}"
+    assert sorted(p.name for p in (tmp_path / "snapshots").glob("*.pt")) == [f"iter_00000{i}.pt" for i in (1, 2, 3, 4)]
+    per_clip_samples = {line.split(",")[0] for line in (tmp_path / "per_clip.csv").read_text().splitlines()[1:]}
+    assert per_clip_samples == {"64", "128", "192", "256"}
+    log = (tmp_path / "train.log").read_text()
+    assert "resumed from iteration 2 (samples 128)" in log and "scalars.csv 2, per_clip.csv" in log and "snapshots 1" in log
+    assert "config changed on resume: ppo.learning_rate: 0.0002 -> 0.001" in log
+    assert not list(tmp_path.glob(".*.tmp")), "a stale temporary survived the resume"
+
+
+@pytest.mark.parametrize("key", ["checkpoint_every=0", "log_every=0", "snapshot_every=-1", "time_limit_minutes=-1"])
+def test_bad_run_schedule_is_a_config_error(builtin_encoder, tmp_path, key):
+    from unimax.config import ConfigError
+
+    with pytest.raises(ConfigError, match=key.split("=")[0]):
+        _config(builtin_encoder, tmp_path, key)
+
+
+def test_pack_makes_a_small_model_folder_that_eval_reads_from_anywhere(builtin_encoder, tmp_path, monkeypatch):
+    from unimax.cli import main
+    from unimax.eval.config import EvalConfig
+    from unimax.eval.loading import load_motions, load_skill_space, load_subject
+    from unimax.learning.unimax_trainer import train_from_config
+
+    run = tmp_path / "run"
+    trainer = train_from_config(_config(builtin_encoder, run), quiet=True, max_iterations=1)
+    assert main(["pack", str(run), "--out", str(tmp_path / "models" / "tiny")]) == 0
+    model = tmp_path / "models" / "tiny"
+    assert sorted(p.name for p in model.iterdir()) == ["checkpoint.pt", "encoder.pt"]
+    state = load_checkpoint(model / "checkpoint.pt")
+    assert "disc" not in state and "replay" not in state and "env" not in state and state["config"]["encoder"] == "encoder.pt"
+    for (name, a), (_, b) in zip(trainer.policy.state_dict().items(), state["ppo"]["policy"].items()):
+        assert torch.equal(a, b), name
+    assert (model / "checkpoint.pt").stat().st_size < (run / "checkpoint.pt").stat().st_size / 2
+
+    monkeypatch.chdir(tmp_path / "models")  # the encoder is found beside the checkpoint, not from the cwd
+    cfg = load_config(EvalConfig, None, [f"motions={BUILTIN_MANIFEST}", "sim_threads=1"])
+    lib = load_motions(cfg)
+    space = load_skill_space(cfg, lib, ["tiny"])
+    assert space.has_encoder and torch.allclose(space.centers, trainer.artifact.centers.float())
+    assert load_subject("tiny", lib, space, cfg).trained_samples == trainer.samples

@@ -20,8 +20,10 @@ COMMAND_MODULES: list[str] = [
     "unimax.encoder.commands",
     "unimax.learning.commands",
     "unimax.learning.judge",
+    "unimax.learning.pack",
     "unimax.demo",
     "unimax.eval.commands",
+    "unimax.viz.policy_video",
 ]
 
 

@@ -143,9 +143,19 @@ def resolve_preset(name_or_path: str | Path) -> Path:
     raise ConfigError(f"no preset '{name_or_path}' (looked for {candidate}); presets: {known}")
 
 
+def read_yaml_file(path: str | Path, error: type[Exception] = ConfigError) -> Any:
+    """``yaml.safe_load`` of a file; a syntax error becomes ``error`` naming the file, line and column."""
+    try:
+        with open(path) as f:
+            return yaml.safe_load(f)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        raise error(f"{path}: not valid YAML{where} ({getattr(err, 'problem', None) or type(err).__name__})") from None
+
+
 def load_yaml_mapping(path: Path) -> dict[str, Any]:
-    with open(path) as f:
-        data = yaml.safe_load(f) or {}
+    data = read_yaml_file(path) or {}
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: top level must be a mapping")
     return data

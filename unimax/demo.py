@@ -178,7 +178,7 @@ def step_train(ctx: DemoContext) -> bool:
     minutes = 1.5 if ctx.quick else 8.0
     ctx.log(f"stage 2: training the UniMax controller (cpu-small preset) for {minutes:g} minutes")
     cfg = load_config(UniMaxConfig, "cpu-small", [f"encoder={ctx.out / 'encoder'}", f"out={ctx.out / 'train'}", f"time_limit_minutes={minutes}", "torch_threads=1"])
-    trainer = train_from_config(cfg, quiet=False)
+    trainer = train_from_config(cfg, quiet=False, overwrite=True)  # the demo owns its folder: a rerun starts clean
     curves = ctx.out / "train" / "training_curves.png"
     if curves.exists():
         ctx.add_file(curves)

@@ -33,7 +33,9 @@ def register(subparsers) -> None:
 
     subset = data_sub.add_parser("subset", help="write a manifest of a few clips of a dataset (e.g. for a CPU run)")
     subset.add_argument("source", help="dataset name (ase-sword-shield), folder or manifest")
-    subset.add_argument("--clips", nargs="+", required=True, help="short clip names (Atk_Stab) or unique parts of file names")
+    which = subset.add_mutually_exclusive_group(required=True)
+    which.add_argument("--clips", nargs="+", help="short clip names (Atk_Stab) or unique parts of file names")
+    which.add_argument("--preset", help="a named subset: ss12 (the 12-clip Sword&Shield benchmark)")
     subset.add_argument("--out", required=True, help="manifest to write (YAML)")
     subset.set_defaults(func=cmd_subset)
 
@@ -57,9 +59,9 @@ def cmd_fetch(args: argparse.Namespace) -> int:
 
 
 def cmd_subset(args: argparse.Namespace) -> int:
-    from unimax.data.subset import write_subset_manifest
+    from unimax.data.subset import preset_clips, write_subset_manifest
     from unimax.motion.manifest import short_clip_name
 
-    picked = write_subset_manifest(args.source, args.clips, args.out)
+    picked = write_subset_manifest(args.source, preset_clips(args.preset) if args.preset else args.clips, args.out)
     print(f"wrote {args.out}: {', '.join(short_clip_name(e.path.stem) for e in picked)}")
     return 0

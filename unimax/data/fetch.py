@@ -42,6 +42,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Iterator, Mapping
 
+from unimax.atomic import atomic_write_text, fsync_dir
+
 try:  # POSIX only; without it concurrent fetches into one dir are not serialised
     import fcntl
 except ImportError:  # pragma: no cover
@@ -261,25 +263,6 @@ def _file_url(base_url: str, name: str) -> str:
     return base_url.rstrip("/") + "/" + urllib.parse.quote(name)
 
 
-def _fsync_dir(path: Path) -> None:
-    if os.name != "posix":  # pragma: no cover
-        return
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.part")
-    with open(tmp, "w", encoding="utf-8") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
 @contextlib.contextmanager
 def _dir_lock(dest: Path) -> Iterator[None]:
     """Serialise concurrent fetches into the same folder (blocking, POSIX)."""
@@ -403,7 +386,7 @@ def _fetch_one(
                 )
             continue
         os.replace(part, final)
-        _fsync_dir(dest)
+        fsync_dir(dest)
         note = f"resumed at {resumed_from:,} B" if resumed_from else "downloaded"
         return transferred, note
 
@@ -454,8 +437,8 @@ def fetch_dataset(
     result = FetchResult(dest=dest, total=len(files))
     with _dir_lock(dest):
         if write_license:
-            _atomic_write_text(dest / LICENSE_FILE, spec.license_text)
-            _atomic_write_text(dest / SUMS_FILE, "".join(f"{h}  {n}\n" for n, h in files.items()))
+            atomic_write_text(dest / LICENSE_FILE, spec.license_text)
+            atomic_write_text(dest / SUMS_FILE, "".join(f"{h}  {n}\n" for n, h in files.items()))
         say(f"fetching {len(files)} files from {base_url} into {dest}")
         width = len(str(len(files)))
         for i, (name, expected) in enumerate(files.items(), 1):

@@ -2,6 +2,13 @@
 
     unimax data subset ase-sword-shield --clips Idle_Battle Atk_SlashDown Atk_Stab \
         Shield_BlockUp Shield_BlockDown --out runs/ss5/manifest.yaml
+    unimax data subset ase-sword-shield --preset ss12 --out runs/ss12/manifest.yaml
+
+Named subsets (:data:`SUBSET_PRESETS`) ship as clip names only, never the data. ``ss12`` is
+the project's yardstick for comparing settings and methods on a CPU budget (chance
+controllability 1/12 = 8.3%); it is chosen to serve every later protocol: diversity
+(RunForward, Dodgle_Right), the location and steering tasks (locomotion), the strike task
+(attacks) and completeness (two combos).
 
 Clips are named by their short name (``Atk_Stab`` for ``RL_Avatar_Atk_Stab_Motion.npy``),
 case-insensitively, or by any part of the file name that picks out exactly one clip. The
@@ -17,6 +24,21 @@ import yaml
 
 from unimax.data.fetch import resolve_motion_source
 from unimax.motion.manifest import ManifestEntry, resolve_dataset, short_clip_name
+
+
+SUBSET_PRESETS: dict[str, tuple[str, ...]] = {
+    "ss12": (
+        "Idle_Battle", "WalkForward01", "RunForward", "RunLeft", "RunRight", "Dodgle_Right",
+        "Atk_SlashDown", "Atk_Stab", "Atk_Kick", "Atk_2xCombo01", "Atk_3xCombo01", "Shield_BlockUp",
+    ),
+}
+
+
+def preset_clips(name: str) -> list[str]:
+    """The clip names of a named subset."""
+    if name not in SUBSET_PRESETS:
+        raise ValueError(f"unknown subset preset {name!r}; known: {', '.join(sorted(SUBSET_PRESETS))}")
+    return list(SUBSET_PRESETS[name])
 
 
 def pick_clips(entries: list[ManifestEntry], names: list[str], source: str = "dataset") -> list[ManifestEntry]:

@@ -20,11 +20,13 @@ from typing import Any
 
 import torch
 
+from unimax.atomic import atomic_path
 from unimax.character.character import Character
 from unimax.config import _build
 from unimax.encoder.config import EncoderConfig
 from unimax.encoder.features import WindowDataset, frame_features, sliding_windows, window_statistics
 from unimax.encoder.network import WindowEncoder
+from unimax.torch_files import safe_torch_load
 
 Tensor = torch.Tensor
 ARTIFACT_FORMAT = "unimax.encoder/1"
@@ -176,17 +178,15 @@ def save_encoder_artifact(artifact: EncoderArtifact, path: str | Path) -> Path:
     if path.is_dir() or path.suffix == "":
         path.mkdir(parents=True, exist_ok=True)
         path = path / ARTIFACT_FILE
-    path.parent.mkdir(parents=True, exist_ok=True)
-    torch.save(artifact.to_state(), path)
+    with atomic_path(path) as tmp:
+        torch.save(artifact.to_state(), tmp)
     return path
 
 
 def load_encoder_artifact(path: str | Path, expected_dataset_hash: str | None = None) -> EncoderArtifact:
     """Read an artifact (file or run folder); with ``expected_dataset_hash``, refuse another dataset's."""
     file = _artifact_path(path)
-    if not file.exists():
-        raise FileNotFoundError(f"no encoder artifact at {file}")
-    state = torch.load(file, map_location="cpu", weights_only=True)
+    state = safe_torch_load(file, "encoder artifact")
     if not isinstance(state, dict) or state.get("format") != ARTIFACT_FORMAT:
         got = state.get("format") if isinstance(state, dict) else type(state).__name__
         raise ValueError(f"{file}: not a unimax encoder artifact (format {got!r}, expected {ARTIFACT_FORMAT!r})")

@@ -154,6 +154,30 @@ class CharacterEnv:
     def seed(self, seed: int) -> None:
         self.generator.manual_seed(int(seed))
 
+    def state_dict(self) -> dict[str, Any]:
+        """Everything the environments continue from: physics (any backend), episode labels,
+        observations, discriminator histories and the start sampler's generator (CPU tensors)."""
+        self._flush_history()
+        return {
+            "sim": self.sim.state_dict(),
+            "env": {f: getattr(self, f).to("cpu", copy=True) for f in _EPISODE_FIELDS},
+            "history": self.history.state_dict(),
+            "generator": self.generator.get_state(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Continue exactly where :meth:`state_dict` was taken (same character and number of environments)."""
+        state = _upgrade_env_state(state)
+        self.sim.load_state_dict(state["sim"])
+        for f in _EPISODE_FIELDS:
+            value, mine = state["env"][f], getattr(self, f)
+            if tuple(value.shape) != tuple(mine.shape):
+                raise ValueError(f"environment state field '{f}' has shape {tuple(value.shape)}, this environment has {tuple(mine.shape)}")
+            mine.copy_(value)
+        self.history.load_state_dict(state["history"])
+        self._pending_fill = None
+        self.generator.set_state(state["generator"])
+
     def reset(self) -> Tensor:
         """Start a new episode in every environment; return the observations (N, obs_size)."""
         self.reset_envs(None)
@@ -303,14 +327,18 @@ class CharacterEnv:
             disc = self._disc_obs(cat("root_pos"), cat("root_rot"), cat("root_vel"), cat("root_ang_vel"), cat("body_rot"), cat("dof_vel"), key_pos)
         return obs, disc
 
-    def _compute_terminated(self, frame: SimFrame) -> Tensor:
-        """ASE's ``compute_humanoid_reset``: falls count from the second step of an episode on."""
-        if not self.cfg.early_termination:
-            return torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
+    def fallen(self, frame: SimFrame) -> Tensor:
+        """(N,) bool: ASE's fall rule (``compute_humanoid_reset``) holds for ``frame``, whether or not
+        falls end episodes here (evaluation counts them without ending the rollout)."""
         contact_fall = (frame.contact & self._nonfoot).any(dim=1)
         height_fall = ((frame.body_pos[..., 2] < self.cfg.termination_height) & self._nonfoot).any(dim=1)
-        fallen = contact_fall & height_fall if self.cfg.termination_rule == "and" else contact_fall | height_fall
-        return fallen & (self.progress > 1)
+        return contact_fall & height_fall if self.cfg.termination_rule == "and" else contact_fall | height_fall
+
+    def _compute_terminated(self, frame: SimFrame) -> Tensor:
+        """Early termination: a fall, counted from the second step of an episode on."""
+        if not self.cfg.early_termination:
+            return torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
+        return self.fallen(frame) & (self.progress > 1)
 
     def _sample_starts(self, n: int, default_pose: bool = False) -> tuple[Tensor, Tensor, Tensor]:
         """Clip ids, start times and reference-start flags of ``n`` new episodes, by ``init_mode``."""
@@ -389,6 +417,23 @@ class CharacterEnv:
             ids, frames = self._pending_fill
             self._pending_fill = None
             self.history.fill(ids, frames)
+
+
+_EPISODE_FIELDS = ("progress", "clip_ids", "start_times", "from_reference", "obs")
+
+
+def _upgrade_env_state(state: dict[str, Any]) -> dict[str, Any]:
+    """The layout of checkpoints written before the state contract (mujoco backend only): failures
+    counted beside the physics, and the history as its raw ring buffer and pointer."""
+    if "sim_failures" not in state:
+        return state
+    buf, p = state["history"]["buf"], int(state["history"]["p"])
+    length = buf.shape[1] // 2
+    return {
+        **state,
+        "sim": {**state["sim"], "num_failures": int(state["sim_failures"])},
+        "history": {"frames": buf[:, p : p + length]},
+    }
 
 
 def make_env(cfg: CharacterEnvConfig | None = None, **kwargs: Any) -> CharacterEnv:

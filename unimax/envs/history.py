@@ -44,6 +44,19 @@ class FrameHistory:
         self._buf[rows, pos.unsqueeze(0)] = frames
         self._buf[rows, pos.unsqueeze(0) + self.length] = frames
 
+    def state_dict(self) -> dict[str, Tensor | int]:
+        """The frames, newest first (N, H, D): independent of where the ring pointer happens to be."""
+        return {"frames": self.view().clone()}
+
+    def load_state_dict(self, state: dict[str, Tensor | int]) -> None:
+        frames = torch.as_tensor(state["frames"])
+        expected = (self._buf.shape[0], self.length, self._buf.shape[2])
+        if tuple(frames.shape) != expected:
+            raise ValueError(f"history state has frames of shape {tuple(frames.shape)}, this history holds {expected}")
+        self._p = 0
+        self._buf[:, : self.length] = frames.to(self._buf)
+        self._buf[:, self.length :] = frames.to(self._buf)
+
     def view(self) -> Tensor:
         """(N, H, D), newest first; a view that the next push or fill changes."""
         return self._buf[:, self._p : self._p + self.length]

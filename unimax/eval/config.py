@@ -14,7 +14,7 @@ from typing import Literal
 from unimax.config import ConfigError
 from unimax.eval.reconstruction import DEFAULT_KEY_CHUNK, DEFAULT_QUERY_CHUNK, ScoreConstants
 
-PROTOCOLS: tuple[str, ...] = ("coverage", "diversity", "completeness", "controllability", "uniformity")
+PROTOCOLS: tuple[str, ...] = ("coverage", "diversity", "completeness", "controllability", "survival", "uniformity")
 EmbeddingSource = Literal["sphere", "clip_features"]
 StartMode = Literal["default", "clip_start"]
 
@@ -95,6 +95,17 @@ class ControllabilityConfig:
 
 
 @dataclass
+class SurvivalConfig:
+    """u_i from each clip's first frame for one training episode (10 s): the share of rollouts that never fall."""
+
+    steps: int = 300
+    start: StartMode = "clip_start"
+    progress: bool = True
+    rollouts_per_clip: int = 1  # a deterministic policy from one start makes one distinct rollout per clip
+    sampled_actions: bool = False
+
+
+@dataclass
 class UniformityConfig:
     """The paper's Section 7.3 measure on the encoder's centers (1000·n sphere points)."""
 
@@ -115,6 +126,7 @@ class EvalConfig:
     diversity: DiversityConfig = field(default_factory=DiversityConfig)
     completeness: CompletenessConfig = field(default_factory=CompletenessConfig)
     controllability: ControllabilityConfig = field(default_factory=ControllabilityConfig)
+    survival: SurvivalConfig = field(default_factory=SurvivalConfig)
     uniformity: UniformityConfig = field(default_factory=UniformityConfig)
 
     def __post_init__(self) -> None:
@@ -126,6 +138,9 @@ class EvalConfig:
             "completeness.steps": self.completeness.steps,
             "completeness.repeats": self.completeness.repeats,
             "controllability.window_stride": self.controllability.window_stride,
+            "controllability.rollouts_per_clip": self.controllability.rollouts_per_clip,
+            "survival.steps": self.survival.steps,
+            "survival.rollouts_per_clip": self.survival.rollouts_per_clip,
             "uniformity.samples_per_center": self.uniformity.samples_per_center,
             "uniformity.repeats": self.uniformity.repeats,
             "score.histogram_bins": self.score.histogram_bins,

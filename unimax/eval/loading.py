@@ -58,7 +58,19 @@ def read_checkpoint(spec: str) -> dict:
     skills = state.get("config", {}).get("skills")
     if isinstance(skills, dict):
         skills.setdefault("progress_space", "raw")  # checkpoints from before the option added φ before normalizing
+        state["config"].setdefault("networks", {}).setdefault("latent_scale", "unit")  # from before z was scaled at the input
     return state
+
+
+def _resolve_encoder(spec: str, encoder: str) -> str:
+    """A checkpoint's encoder path as given, else relative to the checkpoint (model folders from
+    ``unimax pack``), else "" (the run's encoder moved: its centers still come with the checkpoint)."""
+    if not encoder:
+        return ""
+    for candidate in (Path(encoder), _checkpoint_file(spec).parent / encoder):
+        if candidate.exists():
+            return str(candidate)
+    return ""
 
 
 def load_skill_space(cfg: EvalConfig, motion_lib, specs: list[str]) -> SkillSpace:
@@ -72,9 +84,7 @@ def load_skill_space(cfg: EvalConfig, motion_lib, specs: list[str]) -> SkillSpac
             if spec not in REFERENCE_SUBJECTS:
                 state = read_checkpoint(spec)
                 centers = state["centers"].to(torch.float32)
-                encoder = state["config"].get("encoder", "")
-                if encoder and not Path(encoder).exists():
-                    encoder = ""  # the run's encoder moved: its centers still come with the checkpoint
+                encoder = _resolve_encoder(spec, state["config"].get("encoder", ""))
                 break
     if not encoder:
         return SkillSpace(cfg.embedding_dim if centers is None else int(centers.shape[1]), centers)
@@ -96,22 +106,13 @@ class CheckpointPolicy:
 
     def __init__(self, state: dict, character, deterministic: bool = True, seed: int = 0) -> None:
         from unimax.envs.observations import policy_observation_size
-        from unimax.learning.networks import ActorCritic
+        from unimax.config import _build
+        from unimax.learning.unimax_config import NetworkConfig, build_policy
 
         cfg = state["config"]
         net = cfg["networks"]
         self.latent_dim = int(state["centers"].shape[1])
-        self.net = ActorCritic(
-            policy_observation_size(character),
-            character.num_dofs,
-            latent_dim=self.latent_dim,
-            actor_hidden=net["actor_hidden"],
-            critic_hidden=net["critic_hidden"],
-            activation=net["activation"],
-            log_std_init=net["log_std"],
-            learn_log_std=net["learn_log_std"],
-            normalize_values=net["normalize_values"],
-        )
+        self.net = build_policy(_build(NetworkConfig, net, "networks", "checkpoint"), policy_observation_size(character), character.num_dofs, self.latent_dim)
         self.net.load_state_dict(state["ppo"]["policy"])
         self.net.eval()
         self.progress_encoding = bool(cfg["skills"]["progress_encoding"])

@@ -12,6 +12,7 @@ from typing import Any, Callable
 
 import torch
 
+from unimax.atomic import atomic_write_text
 from unimax.eval import figures, paper
 from unimax.eval.completeness import run_completeness
 from unimax.eval.config import PROTOCOLS, EvalConfig
@@ -19,6 +20,7 @@ from unimax.eval.controllability import run_controllability
 from unimax.eval.coverage import run_coverage
 from unimax.eval.diversity import run_diversity
 from unimax.eval.subjects import SkillSpace, Subject
+from unimax.eval.survival import run_survival
 from unimax.eval.uniformity import run_uniformity
 
 SOURCE_TITLES = {"sphere": "embeddings uniform on the sphere", "clip_features": "embeddings = encoded clip windows"}
@@ -73,6 +75,8 @@ def evaluate(
             if res.confusion is not None:
                 drawn["confusion"][subject.name] = res.confusion
                 m["controllability"]["confusion"] = res.confusion.tolist()
+        if "survival" in protocols:
+            m["survival"] = run_survival(subject, motion_lib, space, cfg.survival, log=log).metrics
         m["seconds"] = time.perf_counter() - t0
         metrics["subjects"][subject.name] = m
     if "uniformity" in protocols:
@@ -176,6 +180,8 @@ def summary_rows(metrics: dict) -> tuple[list[str], list[list[str]]]:
     if "controllability" in metrics["protocols"]:
         row("controllability: window accuracy (first performance)", [_pct(get(n, "controllability", "accuracy")) for n in names], "not reported")
         row("controllability: mean per-clip accuracy (chance 1/n)", [_pct(get(n, "controllability", "balanced_accuracy")) for n in names], "not reported")
+    if "survival" in metrics["protocols"]:
+        row("survival: rollouts up for the whole episode", [_pct(get(n, "survival", "survival_rate")) for n in names], "not reported")
     u = metrics.get("uniformity")
     if u and "uniformity" in u:
         rows.append([f"uniformity: count std / var ({u['uniformity']['n']} distinct centers)", *[f"{u['uniformity']['std']:.1f} / {u['uniformity']['var']:.0f}"] * len(names),
@@ -278,6 +284,18 @@ def format_report(metrics: dict) -> str:
                     f"excluding duplicates {_pct(ctl['accuracy_excl_duplicates'])}; duplicates merged {_pct(ctl['accuracy_duplicates_merged'])}; clips never recognized {ctl['clips_never_recognized']}; "
                     f"windows of later repetitions: {_pct(ctl['accuracy_repeats'])} of {ctl['windows_repeats']}; windows dropped after simulation failures: {ctl['windows_dropped_after_failures']}"
                 )
+        surv = m.get("survival")
+        if surv:
+            lines.append("### Survival")
+            if "skipped" in surv:
+                lines.append(f"- skipped — {surv['skipped']}")
+            else:
+                worst = sorted(surv["per_clip"].items(), key=lambda kv: kv[1])[:3]
+                lines.append(
+                    f"- {surv['rollouts_per_clip']} rollout(s) of {surv['seconds']:.0f} s per clip from the {'clip start' if surv['start'] == 'clip_start' else 'default pose'}, "
+                    f"{'sampled' if surv['sampled_actions'] else 'deterministic'} actions: **{_pct(surv['survival_rate'])}** never fall "
+                    f"(mean {surv['mean_seconds_up']:.1f} s up); lowest: " + ", ".join(f"{k} {_pct(v)}" for k, v in worst)
+                )
         lines.append(f"\n({m['seconds']:.0f} s)")
     u = metrics.get("uniformity")
     if u:
@@ -311,7 +329,7 @@ def _finite(obj: Any) -> Any:
 def write_report(metrics: dict, out: Path) -> tuple[Path, Path]:
     out.mkdir(parents=True, exist_ok=True)
     mpath = out / "metrics.json"
-    mpath.write_text(json.dumps(_finite(metrics), indent=1))
+    atomic_write_text(mpath, json.dumps(_finite(metrics), indent=1))
     rpath = out / "report.md"
-    rpath.write_text(format_report(metrics))
+    atomic_write_text(rpath, format_report(metrics))
     return rpath, mpath

@@ -85,6 +85,7 @@ class Trajectory:
     clip_ids: Tensor  # (N,) the skill each character was asked for (-1: none)
     dt: float  # seconds between frames
     failed: Tensor | None = None  # (N, T) bool: the simulation blew up in that step and was reset
+    fallen: Tensor | None = None  # (N, T) bool: the environment's fall rule held after that step (simulated subjects only)
 
     def __post_init__(self) -> None:
         shapes = {k: tuple(v.shape[:2]) for k, v in self.fields.items()}
@@ -215,6 +216,7 @@ def rollout(
     buffers = {f: torch.empty((n, steps) + tuple(getattr(frame, f).shape[1:]), dtype=torch.float32) for f in record}
     obs = env.obs
     failed = torch.zeros(n, steps, dtype=torch.bool)
+    fallen = torch.zeros(n, steps, dtype=torch.bool)
     zz = z.to(torch.float32)
     for t in range(steps):
         clock = skill_clock(start, durations, t * env.dt, progress)
@@ -224,6 +226,7 @@ def rollout(
         if bool((truncated & ~info["sim_failed"]).any()):
             raise RuntimeError("the environment truncated an episode inside the rollout")
         frame = env.sim.state()
+        fallen[:, t] = env.fallen(frame).cpu()
         for f, buf in buffers.items():
             buf[:, t] = getattr(frame, f)
-    return Trajectory(buffers, start.clip_ids.clone(), float(env.dt), failed)
+    return Trajectory(buffers, start.clip_ids.clone(), float(env.dt), failed, fallen)

@@ -11,7 +11,8 @@ from unimax.learning.unimax_config import UniMaxConfig
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train the low-level UniMax controller (stage 2)")
     p.add_argument("--preset", default="cpu-small", help="a preset in configs/ or a YAML path (cpu-small, paper)")
-    p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt exactly")
+    p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt exactly (logs after it are cut back)")
+    p.add_argument("--overwrite", action="store_true", help="delete the run already in OUT and start clean (without it, an OUT that holds a run is refused)")
     p.add_argument("--max-iterations", type=int, default=None, help="stop after this many iterations (checkpointed)")
     p.add_argument("--quiet", action="store_true")
     p.add_argument("overrides", nargs="*", help="key=value overrides, e.g. env.num_envs=128 out=runs/x")
@@ -24,7 +25,7 @@ def run_train(args: argparse.Namespace) -> int:
 
     cfg = load_config(UniMaxConfig, args.preset, args.overrides)
     try:
-        trainer = train_from_config(cfg, resume=args.resume, quiet=args.quiet, max_iterations=args.max_iterations)
+        trainer = train_from_config(cfg, resume=args.resume, overwrite=args.overwrite, quiet=args.quiet, max_iterations=args.max_iterations)
         trainer.env.close()
     finally:
         dist_utils.shutdown()

@@ -55,11 +55,13 @@ class ConditionalDiscriminator(nn.Module):
         normalize_obs: bool = True,
         logit_init_scale: float = LOGIT_INIT_SCALE,
         progress_input: bool = False,
+        latent_scale: float = 1.0,
     ) -> None:
         super().__init__()
         if frame_dim <= 0 or latent_dim < 0 or num_frames <= 0:
             raise ValueError(f"bad sizes: frame_dim={frame_dim}, latent_dim={latent_dim}, num_frames={num_frames}")
         self.frame_dim, self.latent_dim, self.num_frames = frame_dim, latent_dim, num_frames
+        self.latent_scale = float(latent_scale)  # z enters as latent_scale · z (see unimax.learning.networks.latent_scale_for)
         self.obs_dim = frame_dim * num_frames
         self.progress_input = bool(progress_input)
         self.sample_dim = self.obs_dim * (2 if self.progress_input else 1)  # width of a stored sample
@@ -108,7 +110,7 @@ class ConditionalDiscriminator(nn.Module):
     def logits_from_preprocessed(self, x: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         if z.shape != (x.shape[0], self.latent_dim):
             raise ValueError(f"expected z of shape {(x.shape[0], self.latent_dim)}, got {tuple(z.shape)}")
-        return self.logit_layer(self.trunk(torch.cat([x, z.to(x.dtype)], dim=-1))).squeeze(-1)
+        return self.logit_layer(self.trunk(torch.cat([x, z.to(x.dtype) * self.latent_scale], dim=-1))).squeeze(-1)
 
     def forward(self, disc_obs: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         """Logits (N,) for raw discriminator observations and embeddings."""

@@ -32,6 +32,12 @@ def init_from_environment() -> bool:
     return True
 
 
+def barrier() -> None:
+    """Wait for every process (a no-op in a single process)."""
+    if world_size() > 1:
+        dist.barrier()
+
+
 def shutdown() -> None:
     """Leave the process group (after a barrier), so no rank exits while gloo's threads still run."""
     if dist.is_available() and dist.is_initialized():

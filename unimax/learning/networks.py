@@ -2,7 +2,12 @@
 
 Skill-conditioned controllers (CALM, UniMax) feed the policy and the value function the
 character state concatenated with a skill embedding z. The embedding is already a unit
-vector, so only the observation goes through the running normalizer; z is appended after it.
+vector, so only the observation goes through the running normalizer; z is appended after it,
+times ``latent_scale``. A unit vector in d dimensions has components of variance 1/d, so next
+to ~250 normalized (unit-variance) observations the raw z carries well under 1% of the first
+layer's input variance and the network starts nearly blind to the skill it is asked for;
+``latent_scale_for("sqrt_dim", d)`` = √d gives z's components unit variance like the rest
+(docs/EXPERIMENTS.md, "z input scale").
 
 Observations are normalized once, by :meth:`ActorCritic.preprocess`, when they are
 collected; the rollout buffer stores the normalized tensor, so the update step evaluates
@@ -21,6 +26,16 @@ from torch import nn
 from unimax.learning.normalizer import RunningMeanStd
 
 Activation = Literal["relu", "tanh", "elu", "silu"]
+LatentScale = Literal["sqrt_dim", "unit"]
+
+
+def latent_scale_for(rule: LatentScale, latent_dim: int) -> float:
+    """The factor z is multiplied by at a network's input: √d (``sqrt_dim``) or 1 (``unit``, the raw unit vector)."""
+    if rule == "sqrt_dim":
+        return math.sqrt(latent_dim) if latent_dim > 0 else 1.0
+    if rule == "unit":
+        return 1.0
+    raise ValueError(f"unknown latent scale {rule!r}; choose 'sqrt_dim' or 'unit'")
 ACTIVATIONS: dict[str, type[nn.Module]] = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU, "silu": nn.SiLU}
 
 
@@ -95,11 +110,13 @@ class ActorCritic(nn.Module):
         obs_clip: float | None = 5.0,
         normalize_values: bool = False,
         actor_out_gain: float = 0.01,
+        latent_scale: float = 1.0,
     ) -> None:
         super().__init__()
         if obs_dim <= 0 or action_dim <= 0 or latent_dim < 0:
             raise ValueError(f"bad sizes: obs_dim={obs_dim}, action_dim={action_dim}, latent_dim={latent_dim}")
         self.obs_dim, self.action_dim, self.latent_dim = obs_dim, action_dim, latent_dim
+        self.latent_scale = float(latent_scale)
         in_dim = obs_dim + latent_dim
         self.actor = build_mlp(in_dim, actor_hidden, action_dim, activation, out_gain=actor_out_gain)
         self.critic = build_mlp(in_dim, critic_hidden, 1, activation, out_gain=1.0)
@@ -130,7 +147,7 @@ class ActorCritic(nn.Module):
         if z is None or z.shape[-1] != self.latent_dim or z.shape[:-1] != obs.shape[:-1]:
             got = None if z is None else tuple(z.shape)
             raise ValueError(f"expected z of shape {(*obs.shape[:-1], self.latent_dim)}, got {got}")
-        return torch.cat([obs, z.to(obs.dtype)], dim=-1)
+        return torch.cat([obs, z.to(obs.dtype) * self.latent_scale], dim=-1)
 
     # -- heads ------------------------------------------------------------------------
     def action_mean(self, obs: torch.Tensor, z: torch.Tensor | None = None) -> torch.Tensor:

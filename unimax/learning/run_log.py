@@ -15,11 +15,20 @@ from tqdm import tqdm
 
 class RunLog:
     def __init__(
-        self, out_dir: str | Path, total_samples: int, initial_samples: int = 0, tensorboard: bool = True, quiet: bool = False, deadline: float | None = None
+        self,
+        out_dir: str | Path,
+        total_samples: int,
+        initial_samples: int = 0,
+        tensorboard: bool = True,
+        quiet: bool = False,
+        deadline: float | None = None,
+        initial_wall_s: float = 0.0,
     ) -> None:
         """``deadline`` (a ``time.time()``): the run also stops then, so the bar shows ``time_left``
         as the sooner of the deadline and the sample budget at the current rate (tqdm's own ETA
-        only knows the sample budget)."""
+        only knows the sample budget). A resumed run passes its checkpoint's ``initial_samples``
+        and ``initial_wall_s``, so ``wall_s`` continues and TensorBoard drops the events that were
+        logged after the checkpoint (``purge_step``)."""
         self.out_dir = Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self._text = open(self.out_dir / "train.log", "a", buffering=1)
@@ -34,21 +43,26 @@ class RunLog:
             try:
                 from torch.utils.tensorboard import SummaryWriter
 
-                self._writer = SummaryWriter(str(self.out_dir / "tb"))
+                self._writer = SummaryWriter(str(self.out_dir / "tb"), purge_step=initial_samples + 1 if initial_samples else None)
             except ImportError:
                 self._writer = None
         self._bar = tqdm(total=total_samples, initial=initial_samples, unit="samples", unit_scale=True, dynamic_ncols=True, disable=quiet, smoothing=0.1)
         self._t0 = time.time()
+        self._wall0 = float(initial_wall_s)
         self._s0 = initial_samples
         self._total = total_samples
         self._deadline = deadline
+
+    def wall_s(self) -> float:
+        """Seconds of training so far, across resumes."""
+        return self._wall0 + time.time() - self._t0
 
     def text(self, line: str) -> None:
         self._text.write(f"{time.strftime('%Y-%m-%d %H:%M:%S')} {line}\n")
 
     def scalars(self, step: int, values: dict[str, float]) -> None:
         """Log one row; ``step`` is the sample count."""
-        row = {"samples": step, "wall_s": round(time.time() - self._t0, 3), **{k: float(v) for k, v in values.items()}}
+        row = {"samples": step, "wall_s": round(self.wall_s(), 3), **{k: float(v) for k, v in values.items()}}
         if self._csv_fields is None:
             self._csv_fields = list(row)
             with open(self._csv_path, "w", newline="") as f:

@@ -20,8 +20,37 @@ from unimax.motion.motion_lib import MotionLib
 Tensor = torch.Tensor
 
 
+def skill_classes(centers: Tensor, duplicate_groups: list[list[int]] | None = None) -> Tensor:
+    """(n,) class id per clip: clips with the same center, or byte-identical clips (stage 1's
+    ``duplicate_groups``), are one skill; no transition of one can be a mismatch for another."""
+    n = centers.shape[0]
+    parent = list(range(n))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            i = parent[i]
+        return i
+
+    same = torch.isclose(centers[:, None, :], centers[None, :, :], atol=1e-6).all(-1)
+    pairs = [(int(i), int(j)) for i, j in same.nonzero()] + [(g[0], k) for g in (duplicate_groups or []) for k in g[1:]]
+    for i, j in pairs:
+        parent[root(j)] = root(i)
+    roots = [root(i) for i in range(n)]
+    ids = {r: k for k, r in enumerate(dict.fromkeys(roots))}
+    return torch.tensor([ids[r] for r in roots], dtype=torch.long)
+
+
 class SkillSampler:
-    def __init__(self, centers: Tensor, clip_durations: Tensor, center_prob: float, kappa: float, stage_length: float, progress_encoding: bool = True) -> None:
+    def __init__(
+        self,
+        centers: Tensor,
+        clip_durations: Tensor,
+        center_prob: float,
+        kappa: float,
+        stage_length: float,
+        progress_encoding: bool = True,
+        duplicate_groups: list[list[int]] | None = None,
+    ) -> None:
         self.centers = centers.to(torch.float32)
         self.durations = clip_durations.to(torch.float64)
         self.center_prob = center_prob
@@ -29,6 +58,13 @@ class SkillSampler:
         self.stage_length = stage_length
         self.progress_encoding = progress_encoding
         self.pe = ProgressEncodingTable(self.durations, stage_length)
+        self.classes = skill_classes(self.centers, duplicate_groups)
+        # for every clip, the clips of other classes (padded), to draw mismatches from in one gather
+        others = [torch.nonzero(self.classes != self.classes[i]).squeeze(1) for i in range(self.num_clips)]
+        self._other_count = torch.tensor([o.numel() for o in others], dtype=torch.long)
+        self._other_table = torch.zeros(self.num_clips, max(1, int(self._other_count.max())), dtype=torch.long)
+        for i, o in enumerate(others):
+            self._other_table[i, : o.numel()] = o
 
     @property
     def num_clips(self) -> int:
@@ -45,11 +81,15 @@ class SkillSampler:
         return z, use_center
 
     def other_clips(self, clip_ids: Tensor, generator: torch.Generator) -> Tensor:
-        """A uniformly random clip different from each given one (for mismatched negatives)."""
-        if self.num_clips < 2:
-            raise ValueError("mismatched negatives need at least two clips")
-        shift = torch.randint(1, self.num_clips, clip_ids.shape, generator=generator)
-        return (clip_ids + shift) % self.num_clips
+        """For each given clip, a uniformly random clip of another skill class (for mismatched negatives).
+
+        A byte-identical twin is the same class: its transition with its own z is a positive, so
+        labelling it a mismatch would contradict the positive."""
+        if int(self._other_count.min()) == 0:
+            lonely = [i for i in range(self.num_clips) if int(self._other_count[i]) == 0]
+            raise ValueError(f"mismatched negatives need clips of at least two distinct skills; clips {lonely} have no clip of another class")
+        pick = (torch.rand(clip_ids.shape, generator=generator, dtype=torch.float64) * self._other_count[clip_ids]).long()
+        return self._other_table[clip_ids, pick]
 
     def encode_state(self, states: Tensor, times: Tensor, clip_ids: Tensor, use_center: Tensor) -> Tensor:
         """s̃ = s + φ(t) where conditioned on the center and t < L, else s."""

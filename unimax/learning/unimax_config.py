@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from unimax.config import ConfigError
 from unimax.envs.config import CharacterEnvConfig
 from unimax.learning.discriminator import DiscriminatorLossConfig
+from unimax.learning.networks import ActorCritic, LatentScale, latent_scale_for
 from unimax.learning.ppo import PPOConfig
 
 
@@ -19,6 +20,19 @@ class NetworkConfig:
     log_std: float = -2.9  # CALM: fixed exploration noise
     learn_log_std: bool = False
     normalize_values: bool = True  # rl_games/CALM normalize_value: style returns change scale as D learns
+    # z at the policy's, value function's and discriminator's input: "sqrt_dim" = √d·z, whose
+    # components have unit variance like the normalized observations; "unit" = the raw unit
+    # vector (checkpoints from before this option), which the networks barely see at first
+    latent_scale: LatentScale = "sqrt_dim"
+
+
+def build_policy(net: NetworkConfig, obs_dim: int, action_dim: int, latent_dim: int) -> ActorCritic:
+    """The actor-critic a run with these network settings trains; the evaluator rebuilds it the same way."""
+    return ActorCritic(
+        obs_dim, action_dim, latent_dim=latent_dim, actor_hidden=net.actor_hidden, critic_hidden=net.critic_hidden,
+        activation=net.activation, log_std_init=net.log_std, learn_log_std=net.learn_log_std, normalize_values=net.normalize_values,
+        latent_scale=latent_scale_for(net.latent_scale, latent_dim),
+    )
 
 
 @dataclass
@@ -72,5 +86,12 @@ class UniMaxConfig:
             raise ConfigError(f"skills.center_prob must be in [0, 1], got {self.skills.center_prob}")
         if self.horizon < 1 or self.total_samples < 1:
             raise ConfigError("horizon and total_samples must be positive")
+        for key in ("checkpoint_every", "log_every"):
+            if getattr(self, key) < 1:
+                raise ConfigError(f"{key} must be >= 1 (iterations), got {getattr(self, key)}")
+        if self.snapshot_every < 0:
+            raise ConfigError(f"snapshot_every must be >= 0 (0: no snapshots), got {self.snapshot_every}")
+        if self.time_limit_minutes < 0:
+            raise ConfigError(f"time_limit_minutes must be >= 0 (0: no limit), got {self.time_limit_minutes}")
         if self.env.disc_history < 2:
             raise ConfigError("env.disc_history must be >= 2: the discriminator judges transitions (s_t, s_t+1)")

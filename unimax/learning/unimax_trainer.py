@@ -20,24 +20,25 @@ from typing import Any
 
 import numpy as np
 import torch
+import yaml
 
+from unimax.atomic import atomic_write_text
 from unimax.character import load_character
 from unimax.encoder.artifact import load_encoder_artifact
 from unimax.envs.character_env import CharacterEnv
-from unimax.envs.snapshot import env_state_dict, load_env_state_dict
 from unimax.learning import distributed as dist_utils
 from unimax.learning.checkpoint import load_checkpoint, restore_rng_state, rng_state, save_checkpoint
 from unimax.learning.discriminator import ConditionalDiscriminator, PolicySampleReplay, discriminator_loss, style_reward
-from unimax.learning.networks import ActorCritic
+from unimax.learning.networks import latent_scale_for
 from unimax.learning.ppo import PPO, RolloutBuffer
+from unimax.learning.run_folder import CHECKPOINT_FILE, OpenMode, RunFolderError, cut_logs_to, open_run_folder
 from unimax.learning.run_log import RunLog
 from unimax.learning.skills import DemoSampler, SkillSampler
-from unimax.learning.unimax_config import UniMaxConfig
+from unimax.learning.unimax_config import UniMaxConfig, build_policy
 from unimax.motion.builtin_clips import MANIFEST_PATH as BUILTIN_MANIFEST, builtin_manifest  # noqa: F401 (tests import the path)
 from unimax.motion.motion_lib import MotionLib
 
 Tensor = torch.Tensor
-CHECKPOINT_FILE = "checkpoint.pt"
 
 
 def resolve_motions(path: str) -> Path:
@@ -82,6 +83,7 @@ class UniMaxTrainer:
     def __init__(self, cfg: UniMaxConfig, quiet: bool = False) -> None:
         self.cfg = cfg
         self.quiet = quiet
+        self._pending_log_lines: list[str] = []  # written to train.log when the run's log opens
         self.out = Path(cfg.out)
         dist_utils.init_from_environment()
         self.rank, self.world = dist_utils.rank(), dist_utils.world_size()
@@ -104,19 +106,18 @@ class UniMaxTrainer:
         n, e = self.env.num_envs, self.artifact.embedding_dim
         self.frames = cfg.env.disc_history
         self.skills = SkillSampler(
-            self.artifact.centers, self.lib.durations, cfg.skills.center_prob, cfg.skills.kappa, cfg.skills.stage_length, cfg.skills.progress_encoding
+            self.artifact.centers, self.lib.durations, cfg.skills.center_prob, cfg.skills.kappa, cfg.skills.stage_length, cfg.skills.progress_encoding,
+            duplicate_groups=self.artifact.duplicate_groups,
         )
         self.demos = DemoSampler(self.lib, character, self.frames, self.env.dt)
 
         net = cfg.networks
-        self.policy = ActorCritic(
-            self.env.obs_size, self.env.num_actions, latent_dim=e, actor_hidden=net.actor_hidden, critic_hidden=net.critic_hidden,
-            activation=net.activation, log_std_init=net.log_std, learn_log_std=net.learn_log_std, normalize_values=net.normalize_values,
-        )
+        self.policy = build_policy(net, self.env.obs_size, self.env.num_actions, e)
         self.ppo = PPO(self.policy, cfg.ppo)
         self.progress_normalized = cfg.skills.progress_space == "normalized"
         self.disc = ConditionalDiscriminator(
-            self.env.disc_obs_size, e, num_frames=self.frames, hidden=net.disc_hidden, activation=net.activation, progress_input=self.progress_normalized
+            self.env.disc_obs_size, e, num_frames=self.frames, hidden=net.disc_hidden, activation=net.activation, progress_input=self.progress_normalized,
+            latent_scale=latent_scale_for(net.latent_scale, e),
         )
         self.disc_optimizer = torch.optim.Adam(self.disc.parameters(), lr=cfg.disc.learning_rate)
         disc_dim = self.disc.sample_dim
@@ -131,6 +132,7 @@ class UniMaxTrainer:
         self.z, self.use_center = self.skills.embeddings(self.env.clip_ids, self.generator)
         self.samples = 0
         self.iteration = 0
+        self.wall_s = 0.0  # seconds of training, across resumes
         self.sim_failures = 0
         self.stats = EpisodeStats(self.lib.num_clips)
         self.episode_steps = torch.zeros(n, dtype=torch.long)
@@ -160,11 +162,14 @@ class UniMaxTrainer:
         buf.reset()
         obs = env.obs
         self._step_clips: list[Tensor] = []
+        self._env_seconds = 0.0  # of the rollout, the time inside env.step (physics, observations, resets)
         for _ in range(self.cfg.horizon):
             z, use_center = self.z, self.use_center
             x = self._policy_input(obs, env.motion_times, env.clip_ids, use_center, update=update_normalizer)
             sample = self.policy.act(x, z, generator=self.generator)
+            t_env = time.perf_counter()
             obs, _, terminated, truncated, info = env.step(sample.actions)
+            self._env_seconds += time.perf_counter() - t_env
             clips, times = info["clip_ids"], info["motion_times"]
             self._step_clips.append(clips)
             disc = self._disc_samples(info["disc_obs"], self._frame_times(times), clips, use_center)
@@ -235,9 +240,9 @@ class UniMaxTrainer:
 
     # ------------------------------------------------------------------ iteration
     def iterate(self) -> dict[str, float]:
-        t0 = time.time()
+        t0 = time.perf_counter()
         self.collect()
-        t_collect = time.time() - t0
+        t_collect = time.perf_counter()
         rewards = self.compute_rewards()
         for step_clips, step_rewards in zip(self._step_clips, rewards):
             self.stats.add_steps(step_clips, step_rewards)
@@ -246,18 +251,26 @@ class UniMaxTrainer:
         self.buffer.compute_returns(last_values, self.cfg.ppo.gamma, self.cfg.ppo.lam)
         # the last iteration may end past total_samples (whole rollouts): the schedule stops at 1
         self.ppo.set_progress(min(1.0, self.samples / self.cfg.total_samples))
-        t1 = time.time()
+        t_rewards = time.perf_counter()
         ppo_stats = self.ppo.update(self.buffer, generator=self.generator)
+        t_ppo = time.perf_counter()
         disc_stats = self.update_discriminator()
-        t_update = time.time() - t1
+        t_end = time.perf_counter()
         self.iteration += 1
         steps = self.cfg.horizon * self.env.num_envs
         return {
             "style_reward": float(rewards.mean()),
             "sim_failures": float(self.sim_failures),
-            "time/collect_s": t_collect,
-            "time/update_s": t_update,
-            "samples_per_s": steps / max(time.time() - t0, 1e-9),
+            # where an iteration's time goes: env.step, the rest of the rollout (policy, skills,
+            # discriminator samples), rewards + returns, the PPO update, the discriminator update
+            "time/env_step_s": self._env_seconds,
+            "time/rollout_other_s": t_collect - t0 - self._env_seconds,
+            "time/rewards_s": t_rewards - t_collect,
+            "time/ppo_s": t_ppo - t_rewards,
+            "time/disc_s": t_end - t_ppo,
+            "time/collect_s": t_collect - t0,
+            "time/update_s": t_end - t_rewards,
+            "samples_per_s": steps / max(t_end - t0, 1e-9),
             **{f"ppo/{k}": v for k, v in ppo_stats.items()},
             **disc_stats,
         }
@@ -280,11 +293,12 @@ class UniMaxTrainer:
         return {
             **self._run_identity(),
             "sim_failures": self.sim_failures,
+            "wall_s": self.wall_s,
             "ppo": self.ppo.state_dict(),
             "disc": self.disc.state_dict(),
             "disc_optimizer": self.disc_optimizer.state_dict(),
             "replay": self.replay.state_dict(),
-            "env": env_state_dict(self.env),
+            "env": self.env.state_dict(),
             "z": self.z.clone(),
             "use_center": self.use_center.clone(),
             "episode_steps": self.episode_steps.clone(),
@@ -295,13 +309,18 @@ class UniMaxTrainer:
         if state.get("dataset_hash") != self.lib.dataset_hash():
             raise ValueError("checkpoint was trained on another dataset than the configured motions")
         self.samples, self.iteration, self.sim_failures = int(state["samples"]), int(state["iteration"]), int(state["sim_failures"])
+        self.wall_s = float(state.get("wall_s", 0.0))
         self.ppo.load_state_dict(state["ppo"])
         self.disc.load_state_dict(state["disc"])
         self.disc_optimizer.load_state_dict(state["disc_optimizer"])
         self.replay.load_state_dict(state["replay"])
-        load_env_state_dict(self.env, state["env"])
+        self.env.load_state_dict(state["env"])
         self.z, self.use_center, self.episode_steps = state["z"].clone(), state["use_center"].clone(), state["episode_steps"].clone()
         restore_rng_state(state["rng"], {"trainer": self.generator, "env": self.env.generator})
+
+    def log_dir(self) -> Path:
+        """Rank 0 logs into the run folder, other processes into ``rankK/`` inside it."""
+        return self.out if self.rank == 0 else self.out / f"rank{self.rank}"
 
     def checkpoint_path(self) -> Path:
         """Rank 0 writes ``checkpoint.pt``; other processes their own environments' ``checkpoint.rankK.pt``."""
@@ -322,15 +341,19 @@ class UniMaxTrainer:
         self.out.mkdir(parents=True, exist_ok=True)
         deadline = time.time() + 60.0 * cfg.time_limit_minutes if cfg.time_limit_minutes > 0 else float("inf")
         log = RunLog(
-            self.out if self.rank == 0 else self.out / f"rank{self.rank}", cfg.total_samples, self.samples, quiet=self.quiet or self.rank > 0,
-            deadline=deadline if cfg.time_limit_minutes > 0 else None,
+            self.log_dir(), cfg.total_samples, self.samples, quiet=self.quiet or self.rank > 0,
+            deadline=deadline if cfg.time_limit_minutes > 0 else None, initial_wall_s=self.wall_s,
         )
+        for line in self._pending_log_lines:
+            log.text(line)
+        self._pending_log_lines = []
         log.text(f"start: iteration {self.iteration}, samples {self.samples}, envs {self.env.num_envs}, clips {self.lib.num_clips}")
         last: dict[str, float] = {}
         done_iterations = 0
         try:
             while self.samples < cfg.total_samples and (max_iterations is None or done_iterations < max_iterations) and time.time() < deadline:
                 stats = self.iterate()
+                self.wall_s = log.wall_s()
                 done_iterations += 1
                 episodes = self.stats.pop()
                 stats["episode_length"] = episodes["episode_length"]
@@ -358,9 +381,42 @@ class UniMaxTrainer:
             plot_training_curves(self.out)
 
 
-def train_from_config(cfg: UniMaxConfig, resume: bool = False, quiet: bool = False, max_iterations: int | None = None) -> UniMaxTrainer:
+def config_changes(old: dict[str, Any], new: dict[str, Any], prefix: str = "") -> list[str]:
+    """``key: old -> new`` for every setting that differs between two nested config dicts."""
+    lines = []
+    for key in sorted(set(old) | set(new)):
+        a, b = old.get(key, "<absent>"), new.get(key, "<absent>")
+        if isinstance(a, dict) and isinstance(b, dict):
+            lines += config_changes(a, b, f"{prefix}{key}.")
+        elif a != b:
+            lines.append(f"{prefix}{key}: {a!r} -> {b!r}")
+    return lines
+
+
+def train_from_config(
+    cfg: UniMaxConfig, resume: bool = False, quiet: bool = False, max_iterations: int | None = None, overwrite: bool = False
+) -> UniMaxTrainer:
+    """Open the run folder (new, resumed or overwritten: :mod:`unimax.learning.run_folder`), then train.
+
+    The folder is checked before anything is computed, so a refused or unwritable ``out`` costs nothing."""
+    if resume and overwrite:
+        raise RunFolderError("--resume continues the run in out=...; --overwrite deletes it: give one of them")
+    mode: OpenMode = "resume" if resume else "overwrite" if overwrite else "new"
+    dist_utils.init_from_environment()
+    if dist_utils.rank() == 0:
+        open_run_folder(cfg.out, mode)
+    dist_utils.barrier()
     trainer = UniMaxTrainer(cfg, quiet=quiet)
     if resume:
-        trainer.load_state_dict(load_checkpoint(trainer.checkpoint_path()))
+        state = load_checkpoint(trainer.checkpoint_path())
+        trainer.load_state_dict(state)
+        removed = cut_logs_to(trainer.log_dir(), trainer.samples, trainer.iteration)
+        note = f"resumed from iteration {trainer.iteration} (samples {trainer.samples})"
+        if removed:
+            note += "; discarded what was logged after it: " + ", ".join(f"{k} {v}" for k, v in removed.items())
+        changes = config_changes(state["config"], dataclasses.asdict(cfg))
+        trainer._pending_log_lines += [note] + [f"config changed on resume: {c}" for c in changes]
+    if trainer.rank == 0:
+        atomic_write_text(trainer.out / "config.yaml", yaml.safe_dump(dataclasses.asdict(cfg), sort_keys=False))
     trainer.train(max_iterations=max_iterations)
     return trainer

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
-
+from unimax.config import read_yaml_file
 from unimax.motion.clip import MotionClip, MotionFormatError
 from unimax.motion.npz_io import load_npz_motion
 from unimax.motion.poselib_io import load_poselib_motion
@@ -39,8 +39,7 @@ def load_motion_file(path: str | Path) -> MotionClip:
 def read_manifest(path: str | Path) -> list[ManifestEntry]:
     """Parse an ASE-style YAML manifest; paths are relative to the manifest's folder."""
     path = Path(path)
-    with open(path) as f:
-        data = yaml.safe_load(f)
+    data = read_yaml_file(path, MotionFormatError)
     if not isinstance(data, dict) or "motions" not in data:
         raise MotionFormatError(f"{path}: a manifest needs a top-level 'motions' list")
     motions = data["motions"]
@@ -54,9 +53,11 @@ def read_manifest(path: str | Path) -> list[ManifestEntry]:
         if unknown:
             raise MotionFormatError(f"{path}: motions[{i}] has unknown key(s) {sorted(unknown)}")
         weight = item.get("weight", 1.0)
-        if not isinstance(weight, (int, float)) or isinstance(weight, bool) or weight < 0:
-            raise MotionFormatError(f"{path}: motions[{i}].weight must be a non-negative number, got {weight!r}")
+        if not isinstance(weight, (int, float)) or isinstance(weight, bool) or not math.isfinite(weight) or weight < 0:
+            raise MotionFormatError(f"{path}: motions[{i}].weight must be a finite non-negative number, got {weight!r}")
         entries.append(ManifestEntry(path.parent / str(item["file"]), float(weight)))
+    if sum(e.weight for e in entries) <= 0:
+        raise MotionFormatError(f"{path}: every weight is 0; at least one clip must have a positive weight to be sampled")
     return entries
 
 

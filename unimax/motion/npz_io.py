@@ -6,12 +6,11 @@ so that a file from a future release fails with a clear message instead of a gue
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from unimax.atomic import atomic_path
 from unimax.motion.clip import MotionClip, MotionFormatError
 
 FORMAT = "unimax-motion-1"
@@ -36,20 +35,9 @@ def save_npz_motion(clip: MotionClip, path: str | Path) -> Path:
     for key, value in (("global_velocity", clip.global_velocity), ("global_angular_velocity", clip.global_angular_velocity)):
         if value is not None:
             arrays[key] = value.astype(np.float64)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as f:
             np.savez_compressed(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a motion file is meant to be shared
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
     return path
 
 

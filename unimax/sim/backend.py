@@ -99,8 +99,33 @@ class BatchedSim(Protocol):
         """The current state of all simulations."""
         ...
 
+    def state_dict(self) -> dict[str, Tensor | int]:
+        """Everything the next step depends on, as CPU tensors (:data:`SIM_STATE_FIELDS`) plus ``num_failures``,
+        so that a checkpoint restores the physics exactly, on the same or another backend."""
+        ...
+
+    def load_state_dict(self, state: dict[str, Tensor | int]) -> None:
+        """Restore :meth:`state_dict`; the derived quantities (body poses, contacts) are recomputed."""
+        ...
+
     def close(self) -> None:
         ...
+
+
+#: The physics state a simulation continues from: positions, velocities, PD targets, the
+#: solver's warm start (it changes the next step's result) and time.
+SIM_STATE_FIELDS: tuple[str, ...] = ("qpos", "qvel", "ctrl", "qacc_warmstart", "time")
+
+
+def check_sim_state(state: dict, expected: dict[str, tuple[int, ...]]) -> None:
+    """Refuse a simulator state of another shape (another character or number of environments), naming the field."""
+    missing = [f for f in (*SIM_STATE_FIELDS, "num_failures") if f not in state]
+    if missing:
+        raise ValueError(f"simulator state lacks {missing}")
+    for f, shape in expected.items():
+        got = tuple(torch.as_tensor(state[f]).shape)
+        if got != shape:
+            raise ValueError(f"simulator state field '{f}' has shape {got}, this simulator has {shape}")
 
 
 def check_env_ids(env_ids: Tensor | None, num_envs: int, device: torch.device) -> Tensor:

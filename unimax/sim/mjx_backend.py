@@ -28,7 +28,7 @@ import torch
 
 from unimax.character.character import Character
 from unimax.motion import rotations as rot
-from unimax.sim.backend import SimFrame, Tensor, check_env_ids
+from unimax.sim.backend import SIM_STATE_FIELDS, SimFrame, Tensor, check_env_ids, check_sim_state
 from unimax.sim.model import build_sim_model
 
 
@@ -169,8 +169,17 @@ class MjxSim:
             d = vderive(d)
             return d, extract(d)
 
+        def load_state(d, qpos, qvel, ctrl, warmstart, time):
+            d = d.replace(
+                qpos=qpos.astype(d.qpos.dtype), qvel=qvel.astype(d.qvel.dtype), ctrl=ctrl.astype(d.ctrl.dtype),
+                qacc_warmstart=warmstart.astype(d.qacc_warmstart.dtype), time=time.astype(d.time.dtype),
+            )
+            d = vderive(d)
+            return d, extract(d)
+
         self._control_step = jax.jit(control_step, static_argnums=2)
         self._set_rows = jax.jit(set_rows)
+        self._load_state = jax.jit(load_state)
         self._data, frame = self._set_rows(
             data, self._put(jnp.ones(n, dtype=bool)), self._put(jnp.asarray(True)), data.qpos, data.qvel, data.ctrl
         )
@@ -286,6 +295,23 @@ class MjxSim:
 
     def state(self) -> SimFrame:
         return self._frame
+
+    def state_dict(self) -> dict[str, Tensor | int]:
+        """The physics state as CPU tensors; ``ctrl`` is the PD target the next step applies."""
+        d = self._data
+        arrays = {"qpos": d.qpos, "qvel": d.qvel, "ctrl": self._ctrl, "qacc_warmstart": d.qacc_warmstart, "time": d.time}
+        state: dict[str, Tensor | int] = {f: self._to_torch(arrays[f]).to("cpu", copy=True) for f in SIM_STATE_FIELDS}
+        state["num_failures"] = self.num_failures
+        return state
+
+    def load_state_dict(self, state: dict[str, Tensor | int]) -> None:
+        d = self._data
+        check_sim_state(state, {"qpos": tuple(d.qpos.shape), "qvel": tuple(d.qvel.shape), "ctrl": tuple(d.ctrl.shape), "qacc_warmstart": tuple(d.qacc_warmstart.shape), "time": tuple(d.time.shape)})
+        jax_of = lambda f: self._to_jax(torch.as_tensor(state[f]).to(self.device).contiguous())  # noqa: E731
+        self._data, frame = self._load_state(d, *(jax_of(f) for f in SIM_STATE_FIELDS))
+        self._ctrl = jax_of("ctrl").astype(self._jnp.float32)
+        self._frame = self._wrap(frame)
+        self._failures = torch.tensor(int(state["num_failures"]), dtype=torch.long, device=self.device)
 
     def close(self) -> None:
         self._data = None

@@ -35,7 +35,7 @@ import torch
 
 from unimax.character.character import Character
 from unimax.motion import rotations as rot
-from unimax.sim.backend import SimFrame, Tensor, check_env_ids
+from unimax.sim.backend import SIM_STATE_FIELDS, SimFrame, Tensor, check_env_ids, check_sim_state
 from unimax.sim.model import build_sim_model, ground_sensor_columns
 
 _STAGE_VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
@@ -294,6 +294,19 @@ class MujocoBatchSim:
     @property
     def qvel(self) -> Tensor:
         return self._qvel
+
+    def state_dict(self) -> dict[str, Tensor | int]:
+        state: dict[str, Tensor | int] = {f: torch.from_numpy(self.batch.bind(f).copy()) for f in SIM_STATE_FIELDS}
+        state["num_failures"] = int(self.num_failures)
+        return state
+
+    def load_state_dict(self, state: dict[str, Tensor | int]) -> None:
+        check_sim_state(state, {f: tuple(self.batch.bind(f).shape) for f in SIM_STATE_FIELDS})
+        for f in SIM_STATE_FIELDS:
+            self.batch.bind(f)[...] = torch.as_tensor(state[f]).numpy()
+        self.batch.forward(np.arange(self.num_envs), stage=_STAGE_VEL)
+        self._refresh()
+        self.num_failures = int(state["num_failures"])
 
     def close(self) -> None:
         """Nothing to release explicitly; the batch frees its memory when garbage-collected."""

@@ -10,6 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from unimax.atomic import atomic_path  # noqa: E402
 from unimax.learning.run_log import read_scalars  # noqa: E402
 
 PANELS: list[tuple[str, list[str]]] = [
@@ -51,6 +52,7 @@ def plot_training_curves(run_dir: str | Path, out: str | Path | None = None, smo
             ax.legend(fontsize=8)
     fig.tight_layout()
     out = Path(out) if out is not None else run_dir / "training_curves.png"
-    fig.savefig(out, dpi=110)
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
     return out

@@ -41,3 +41,24 @@ def record_policy(checkpoint: str, motion_lib: MotionLib, out: str | Path, steps
     video = write_video(frames, out.with_suffix(".mp4"), fps=30.0)
     png = write_contact_sheet(sheet, out.with_suffix(".png"), columns=4, title=" | ".join(motion_lib.clip_names))
     return [video, png]
+
+
+def register(sub) -> None:
+    p = sub.add_parser("watch", help="render a trained controller performing every clip (u_i from each clip's first frame): MP4 + contact sheet")
+    p.add_argument("checkpoint", help="run folder, checkpoint.pt or model folder (models/ss12)")
+    p.add_argument("--motions", required=True, help="the dataset it was trained on (manifest, folder or file)")
+    p.add_argument("--out", required=True, help="output stem: writes OUT.mp4 and OUT.png")
+    p.add_argument("--steps", type=int, default=150, help="control steps per clip (30 per second)")
+    p.add_argument("--size", type=int, nargs=2, default=(320, 240), metavar=("W", "H"))
+    p.set_defaults(func=_run_watch)
+
+
+def _run_watch(args) -> int:
+    from unimax.character import load_character
+    from unimax.eval.loading import read_checkpoint
+
+    character = load_character(read_checkpoint(args.checkpoint)["character"])
+    lib = MotionLib.from_path(args.motions, character)
+    for path in record_policy(args.checkpoint, lib, args.out, steps=args.steps, width=args.size[0], height=args.size[1]):
+        print(f"wrote {path}")
+    return 0

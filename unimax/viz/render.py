@@ -43,6 +43,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
+from unimax.atomic import atomic_path  # noqa: E402
 from unimax.character import load_character  # noqa: E402
 from unimax.character.character import Character  # noqa: E402
 from unimax.motion.check import qpos_trajectory  # noqa: E402
@@ -163,11 +164,12 @@ def write_video(frames: Sequence[np.ndarray], path: str | Path, fps: float = 30.
     if not frames:
         raise ValueError(f"{path}: no frames to write")
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    # macro_block_size=2: keep even sizes as they are (yuv420p needs even), no 16-px rescale
-    with imageio.get_writer(path, fps=fps, codec="libx264", quality=7, macro_block_size=2, ffmpeg_log_level="error") as writer:
-        for frame in frames:
-            writer.append_data(np.asarray(frame))
+    # encoded into a temporary and renamed when complete: a killed encoder leaves no short video under the final name
+    with atomic_path(path) as tmp:
+        # macro_block_size=2: keep even sizes as they are (yuv420p needs even), no 16-px rescale
+        with imageio.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264", quality=7, macro_block_size=2, ffmpeg_log_level="error") as writer:
+            for frame in frames:
+                writer.append_data(np.asarray(frame))
     return path
 
 
@@ -207,8 +209,8 @@ def write_contact_sheet(
         if times is not None:
             ax.set_title(f"t = {times[i]:.2f} s", fontsize=8, pad=2)
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format="png")
     return path
 
 

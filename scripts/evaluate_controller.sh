@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# Every measurement a shipped controller's card reports (models/README.md), into one folder:
+#   bash scripts/evaluate_controller.sh CHECKPOINT MOTIONS OUT [ROLLOUTS_PER_CLIP]
+# CHECKPOINT: a run folder, checkpoint.pt or models/<name>; MOTIONS: the dataset it was trained on.
+#   controllability  u_i from each clip's first frame and from the default pose, deterministic and sampled
+#   survival         deterministic (and sampled) actions from each clip's first frame, 10 s
+#   completeness     the combo clips, u alone with progress-synchronized states (strict and literal rule)
+#   coverage         512 sphere embeddings x 600 steps against the dataset's frames
+# Each protocol writes OUT/<protocol>_<variant>/report.md and metrics.json; OUT/summary.md collects them.
+# EVAL_EXTRA adds arguments to every call (e.g. EVAL_EXTRA=--quick for a smoke run at small sizes).
+set -euo pipefail
+ckpt=$1; motions=$2; out=$3; rollouts=${4:-64}
+cd "$(dirname "$0")/.."
+uv() { .venv/bin/unimax "$@" ${EVAL_EXTRA:-}; }
+mkdir -p "$out"
+for start in clip_start default; do
+  for sampled in false true; do
+    uv eval "$ckpt" --motions "$motions" --protocol controllability --out "$out/controllability_${start}_sampled-${sampled}" --quiet \
+      --set controllability.start=$start --set controllability.rollouts_per_clip=$rollouts --set controllability.sampled_actions=$sampled
+  done
+done
+for sampled in false true; do
+  uv eval "$ckpt" --motions "$motions" --protocol survival --out "$out/survival_sampled-${sampled}" --quiet \
+    --set survival.rollouts_per_clip=$rollouts --set survival.sampled_actions=$sampled
+done
+uv eval "$ckpt" --motions "$motions" --protocol completeness,coverage --out "$out/completeness_coverage" --quiet \
+  --set coverage.sources=[sphere]
+.venv/bin/python - "$out" <<'EOF'
+import json, sys
+from pathlib import Path
+out = Path(sys.argv[1])
+lines = ["| measurement | value |", "|---|---|"]
+for m in sorted(out.glob("*/metrics.json")):
+    metrics = json.loads(m.read_text())
+    for subject, s in metrics["subjects"].items():
+        if "controllability" in s:
+            c = s["controllability"]
+            lines.append(f"| controllability, {c['start']}, {'sampled' if c['sampled_actions'] else 'deterministic'}, {c['rollouts_per_clip']} rollouts/clip: mean per-clip accuracy | {100 * c['balanced_accuracy']:.1f}% (chance {100 * c['chance']:.1f}%) |")
+        if "survival" in s:
+            v = s["survival"]
+            lines.append(f"| survival 10 s from clip start, {'sampled' if v['sampled_actions'] else 'deterministic'}, {v['rollouts_per_clip']} rollouts/clip | {100 * v['survival_rate']:.1f}% (mean {v['mean_seconds_up']:.1f} s up) |")
+        if "completeness" in s:
+            c = s["completeness"]
+            lines.append(f"| completeness of {', '.join(c['clips'])} (strict, score > {c['min_score']}) | {100 * c['completeness']:.1f}% (literal rule {100 * c['completeness_literal']:.1f}%) |")
+        if "coverage" in s:
+            v = s["coverage"]["sources"]["sphere"]
+            lines.append(f"| coverage, {metrics['config']['coverage']['num_rollouts']} sphere embeddings x {metrics['config']['coverage']['steps']} steps | {100 * v['coverage']:.1f}% |")
+(out / "summary.md").write_text("\n".join(lines) + "\n")
+print("\n".join(lines))
+EOF
