@@ -231,3 +231,14 @@ def test_pack_makes_a_small_model_folder_that_eval_reads_from_anywhere(builtin_e
     space = load_skill_space(cfg, lib, ["tiny"])
     assert space.has_encoder and torch.allclose(space.centers, trainer.artifact.centers.float())
     assert load_subject("tiny", lib, space, cfg).trained_samples == trainer.samples
+
+
+def test_an_unwritable_run_folder_is_refused_before_anything_is_computed(tmp_path):
+    from unimax.learning.run_folder import RunFolderError, open_run_folder
+
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    with pytest.raises(RunFolderError, match=f"out={blocker / 'run'} cannot be written"):
+        open_run_folder(blocker / "run", "new")
+    with pytest.raises(RunFolderError, match="has no checkpoint.pt"):
+        open_run_folder(tmp_path / "empty", "resume")

@@ -63,7 +63,13 @@ def open_run_folder(out: str | Path, mode: OpenMode) -> Path:
     if mode == "overwrite":
         for p in existing:
             shutil.rmtree(p) if p.is_dir() else p.unlink()
-    out.mkdir(parents=True, exist_ok=True)
+    try:  # before anything is computed: an unwritable out fails now, not after the first checkpoint
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".unimax_write_probe"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as err:
+        raise RunFolderError(f"out={out} cannot be written ({type(err).__name__}: {err.strerror or err}); choose another out=FOLDER") from None
     for folder in (out, out / "snapshots"):
         remove_stale_temporaries(folder)
     return out
