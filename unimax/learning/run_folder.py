@@ -93,7 +93,7 @@ def cut_logs_to(out: str | Path, samples: int, iteration: int) -> dict[str, int]
         keep = [r for r in body if r and float(r[0]) <= samples]
         if len(keep) != len(body):
             buf = io.StringIO()
-            csv.writer(buf, lineterminator="\n").writerows([header, *keep])
+            csv.writer(buf).writerows([header, *keep])  # the dialect the logs are appended in (\r\n rows)
             atomic_write_text(path, buf.getvalue())
             removed[name] = len(body) - len(keep)
     later = [p for p in (out / "snapshots").glob("iter_*.pt") if _snapshot_iteration(p) > iteration]
