@@ -19,12 +19,12 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import torch  # noqa: E402
-
 from unimax.config import load_config  # noqa: E402
+from unimax.config_cli import add_config_arguments  # noqa: E402
 from unimax.encoder.config import EncoderConfig  # noqa: E402
 from unimax.encoder.run import load_windows  # noqa: E402
 from unimax.encoder.train import train_encoder, training_labels  # noqa: E402
+from unimax.torch_threads import torch_threads  # noqa: E402
 
 DEFAULT_MOTIONS = Path(__file__).resolve().parents[2] / "shared" / "data" / "ase_sword_shield"
 
@@ -35,16 +35,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--epochs", type=int, default=2000)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--method", default="classification", choices=["classification", "metric"])
-    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    add_config_arguments(parser, EncoderConfig)
     args = parser.parse_args(argv)
     if not args.motions.exists():
         print(f"Sword&Shield data not found at {args.motions}; pass --motions", file=sys.stderr)
         return 2
 
-    torch.set_num_threads(args.threads)
-    cfg = load_config(EncoderConfig, None, [f"train.epochs={args.epochs}", f"train.threads={args.threads}", f"train.method={args.method}", *args.overrides])
+    cfg = load_config(EncoderConfig, args.preset, [f"train.epochs={args.epochs}", f"train.threads={args.threads}", f"train.method={args.method}", *args.overrides])
     t0 = time.perf_counter()
-    data = load_windows(args.motions, "warrior", cfg)
+    with torch_threads(args.threads):  # the window features too, not only the training (train.threads)
+        data = load_windows(args.motions, "warrior", cfg)
     build = time.perf_counter() - t0
     print(f"{data.num_classes} clips, {data.num_windows} windows; window features built in {build:.1f} s", flush=True)
     print(f"network {cfg.network}", flush=True)

@@ -4,7 +4,8 @@
 
 The last line printed is ``final_mean_episodic_return=<value>``: the mean return of the
 last 10 training episodes (stochastic policy), the quantity CleanRL's benchmark tables
-report for ``ppo_continuous_action`` at 1M steps.
+report for ``ppo_continuous_action`` at 1M steps. Needs the ``rl`` extra (Gymnasium):
+``pip install -e '.[rl]'``; without it the script says so and exits 2.
 """
 
 from __future__ import annotations
@@ -16,7 +17,16 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from unimax.learning.gym_ppo import GymPPOConfig, train  # noqa: E402
+from gym_ppo import GymPPOConfig, train  # noqa: E402  (beside this file; gymnasium is imported only when training)
+
+MISSING_GYMNASIUM = "benchmarks/ppo_gymnasium.py needs gymnasium: pip install -e '.[rl]'"
+
+
+def gymnasium_available() -> bool:
+    """Whether the ``rl`` extra is installed (a fresh ``pip install -e .`` has no Gymnasium)."""
+    import importlib.util
+
+    return importlib.util.find_spec("gymnasium") is not None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -28,6 +38,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     parser.add_argument("--out", type=Path, default=None, help="folder for config, episodes.csv, checkpoint")
     args = parser.parse_args(argv)
+    if not gymnasium_available():
+        print(MISSING_GYMNASIUM, file=sys.stderr)
+        return 2
 
     config = GymPPOConfig(
         env_id=args.env, total_steps=args.steps, num_envs=args.num_envs, seed=args.seed, torch_threads=args.threads

@@ -30,7 +30,7 @@ from unimax.character import load_character  # noqa: E402
 from unimax.eval.features import FrameFeatures, frame_features, reference_features  # noqa: E402
 from unimax.eval.reconstruction import ScoreConstants, reconstruction_scores, sensitivity  # noqa: E402
 from unimax.eval.reference import KinematicOracle, _rotate_xy  # noqa: E402
-from unimax.motion import rotations as rot  # noqa: E402
+from unimax import rotations as rot  # noqa: E402
 from unimax.motion.motion_lib import MotionLib  # noqa: E402
 
 DEFAULT_MOTIONS = Path(__file__).resolve().parents[2] / "shared" / "data" / "ase_sword_shield"

@@ -10,7 +10,7 @@ Then the samples per hour of the last preset against the first, and ``ratio: X``
 (trainer / simulation of the last preset).
 
 Data: the ``ss12`` Sword&Shield subset when ``--motions``/``--encoder`` are given (see
-configs/cpu-ss12.yaml), else the built-in clips with a quickly trained encoder.
+unimax/presets/cpu-ss12.yaml), else the built-in clips with a quickly trained encoder.
 """
 
 from __future__ import annotations
@@ -62,7 +62,12 @@ def builtin_encoder(folder: str) -> str:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--presets", nargs="+", default=["cpu-small", "cpu-ss12"], help="compared presets; the last one's ratio is printed last")
+    p.add_argument(
+        "--presets",
+        nargs="+",
+        default=["cpu-small", "cpu-ss12"],
+        help="compared presets, each NAME or NAME:key=value,key=value (e.g. cpu-ss12:ppo.num_epochs=1); the last one's ratio is printed last",
+    )
     p.add_argument("--envs", type=int, default=1024, help="environments of every preset after the first (the first keeps its own)")
     p.add_argument("--motions", default="", help="dataset (e.g. runs/ss12/manifest.yaml); default: the built-in clips")
     p.add_argument("--encoder", default="", help="its stage-1 artifact (default: trained here on the built-in clips)")
@@ -79,7 +84,8 @@ def main() -> None:
         overrides = [f"motions={args.motions}", f"encoder={encoder}", f"out={out}"]
         if i > 0:
             overrides.append(f"env.num_envs={args.envs}")
-        cfg = load_config(UniMaxConfig, preset, overrides)
+        name, _, extra = preset.partition(":")
+        cfg = load_config(UniMaxConfig, name, overrides + [kv for kv in extra.split(",") if kv])
         trainer = UniMaxTrainer(cfg, quiet=True)
         sim = sim_only(trainer, args.sim_steps)
         rate, shares = trainer_rate(trainer, args.iterations)

@@ -11,6 +11,7 @@ import torch
 
 from unimax.cli import main as cli_main
 from unimax.motion import builtin_clips as bc
+from unimax.motion.balance import distance_outside, support_margins
 from unimax.motion.check import check_clip, qpos_trajectory
 from unimax.motion.manifest import load_dataset
 from unimax.motion.motion_lib import MotionLib, convert_clip, linear_velocity
@@ -78,6 +79,43 @@ def test_supporting_foot_barely_slides(shipped, warrior):
         on = (lows[1:] < 0.001) & (lows[:-1] < 0.001)
         step = np.linalg.norm(np.diff(centers[..., :2], axis=0), axis=-1)
         assert step[on].max() < 0.006, (clip.name, step[on].max())
+
+
+def test_clips_are_statically_balanced(shipped, warrior):
+    """The centre of mass stays over the feet on the floor on every frame (eased, slow clips: the
+    zero-moment point is near it), so a simulated character can follow each clip without falling.
+
+    Before the weight shift came first, step_in_place lifted a foot with the mass 9 cm outside the
+    other and arm_strike stepped out with it 20 cm outside (unimax/motion/balance.py).
+    """
+    for clip in shipped:
+        frames = convert_clip(clip, warrior)
+        margins = support_margins(warrior, qpos_trajectory(frames.root_pos, frames.root_rot, frames.dof_pos))
+        assert margins.max() <= 0.005, (clip.name, f"{margins.max() * 100:.1f} cm outside at frame {margins.argmax()}")
+
+
+def test_step_in_place_lifts_each_foot_clear(shipped, warrior):
+    """The march is a march: each foot leaves the floor by more than 10 cm in turn."""
+    clip = next(c for c in shipped if c.name == "step_in_place")
+    frames = convert_clip(clip, warrior)
+    lows, _ = bc.foot_points(warrior, qpos_trajectory(frames.root_pos, frames.root_rot, frames.dof_pos))
+    assert (lows.max(axis=0) > 0.10).all(), lows.max(axis=0)
+
+
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_weight_shift_keeps_both_soles_level(warrior, side):
+    pose = bc._weight_over(side, bc.STANCE_SHIFT)
+    dof, euler = bc.channel_curves(bc.ClipSpec("shift", "", 1.0, (bc.Key(0.0, pose), bc.Key(1.0, pose))), warrior)
+    lows, _ = bc.foot_points(warrior, qpos_trajectory(np.zeros((dof.shape[0], 3)), bc.root_rotations(euler), dof))
+    assert abs(lows[0, 0] - lows[0, 1]) < 0.001, lows[0]
+
+
+def test_support_margin_is_the_distance_outside_the_polygon():
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    assert distance_outside(np.array([0.5, 0.5]), square) == 0.0
+    assert distance_outside(np.array([1.5, 0.5]), square) == pytest.approx(0.5)
+    assert distance_outside(np.array([2.0, 2.0]), square) == pytest.approx(np.sqrt(2.0))
+    assert distance_outside(np.array([0.5, -0.25]), square) == pytest.approx(0.25)
 
 
 def test_clips_are_distinct(shipped, warrior):

@@ -77,3 +77,58 @@ def test_a_preset_with_broken_yaml_names_the_file_and_line(tmp_path):
     bad.write_text("ppo:\n  learning_rate: 0.1\n   clip: [0.2\n")
     with pytest.raises(ConfigError, match=r"bad.yaml: not valid YAML at line 3, column \d+"):
         load_config(UniMaxConfig, bad)
+
+
+# -- choices are Literal fields, checked by the loader ----------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "key, bad, allowed",
+    [
+        ("networks.activation", "relu6", "['relu', 'tanh', 'elu', 'silu']"),
+        ("skills.progress_space", "normalised", "['normalized', 'raw']"),
+        ("env.backend", "mjxx", "['mujoco', 'mjx']"),
+        ("env.init_mode", "hybird", "['default', 'start', 'random', 'hybrid']"),
+        ("ppo.lr_schedule", "cosine", "['constant', 'linear']"),
+        ("networks.latent_scale", "sqrt", "['sqrt_dim', 'unit']"),
+        ("disc.loss.reduction", "mean", "['paper', 'calm']"),
+    ],
+)
+def test_a_bad_choice_names_the_key_and_the_allowed_values(key, bad, allowed):
+    from unimax.learning.unimax_config import UniMaxConfig
+
+    with pytest.raises(ConfigError) as err:
+        load_config(UniMaxConfig, "cpu-small", [f"{key}={bad}"])
+    assert f"command line: '{key}' must be one of {allowed}, got '{bad}'" in str(err.value)
+
+
+def test_a_bad_choice_suggests_the_closest_value(tmp_path):
+    from unimax.encoder.config import EncoderConfig
+
+    p = tmp_path / "enc.yaml"
+    p.write_text("features:\n  name: ampp\n")
+    with pytest.raises(ConfigError, match=r"enc.yaml: 'features.name' must be one of \['amp', 'policy'\], got 'ampp' \(did you mean 'amp'\?\)"):
+        load_config(EncoderConfig, p)
+
+
+# free text: paths, names of data, filters; every other string field must be a Literal of its choices
+FREE_TEXT_KEYS = {"motions", "encoder", "out", "character", "env.character", "env.motion_file", "diversity.clips", "completeness.clip_filter", "neighbours"}
+
+
+def test_no_config_choice_is_a_plain_string():
+    from unimax.config_help import describe_config
+    from unimax.encoder.config import EncoderConfig
+    from unimax.eval.config import EvalConfig
+    from unimax.learning.unimax_config import UniMaxConfig
+
+    plain = {row.key for cls in (UniMaxConfig, EvalConfig, EncoderConfig) for row in describe_config(cls) if row.type in ("str", "list[str]")}
+    assert plain == FREE_TEXT_KEYS, f"make {sorted(plain - FREE_TEXT_KEYS)} Literal fields (or add them here if they are free text)"
+
+
+def test_frame_feature_choices_are_the_registered_features():
+    from typing import get_args
+
+    from unimax.encoder.config import FrameFeature
+    from unimax.encoder.features import FRAME_FEATURES
+
+    assert set(get_args(FrameFeature)) == set(FRAME_FEATURES)

@@ -16,6 +16,7 @@ import re
 import subprocess
 import sys
 import threading
+import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from urllib.parse import unquote, urlsplit
@@ -57,6 +58,12 @@ class _Handler(BaseHTTPRequestHandler):
         if srv.hang is not None:
             srv.hang.wait(5.0)
             return
+        if srv.drip is not None:
+            self._drip(srv)
+            return
+        if srv.flood:
+            self._flood(srv)
+            return
         path = srv.root / name
         if "/" in name or not path.is_file():
             self.send_error(404)
@@ -93,12 +100,47 @@ class _Handler(BaseHTTPRequestHandler):
         self.wfile.write(body)
 
 
+    def _drip(self, srv) -> None:
+        """One byte every 50 ms, in the headers ("head") or the body ("body", "body-unsized": without
+        Content-Length): never idle long enough for a socket timeout."""
+        head = b"HTTP/1.0 200 OK\r\n" + (b"" if srv.drip == "body-unsized" else b"Content-Length: 1000000\r\n") + b"\r\n"
+        quick, slow = (b"", head) if srv.drip == "head" else (head, b"x" * 1000000)
+        try:
+            self.wfile.write(quick)
+            for byte in slow:
+                if srv.stop.wait(0.05):
+                    return
+                self.wfile.write(bytes([byte]))
+                self.wfile.flush()
+        except OSError:  # the client hung up: what the deadline is for
+            pass
+
+    def _flood(self, srv) -> None:
+        """A 40 MB answer (for files of a few hundred bytes), with or without Content-Length; counts what got out."""
+        size, piece = 40 << 20, b"y" * (1 << 16)
+        self.send_response(200)
+        if srv.flood == "declared":
+            self.send_header("Content-Length", str(size))
+        self.end_headers()
+        try:
+            for _ in range(size // len(piece)):
+                self.wfile.write(piece)
+                with srv.lock:
+                    srv.sent += len(piece)
+        except OSError:
+            pass
+
+
 class _Server(ThreadingHTTPServer):
     daemon_threads = True
 
-    def __init__(self, root: Path, *, ranges=True, corrupt=(), drops=0, max_requests=1000, hang=False):
+    def __init__(self, root: Path, *, ranges=True, corrupt=(), drops=0, max_requests=1000, hang=False, drip=None, flood=None):
         super().__init__(("127.0.0.1", 0), _Handler)
         self.root = Path(root)
+        self.drip = drip
+        self.flood = flood
+        self.sent = 0
+        self.stop = threading.Event()
         self.ranges = ranges
         self.corrupt = set(corrupt)
         self.drops = drops
@@ -126,6 +168,7 @@ def serve(root: Path, **kw):
     finally:
         if srv.hang is not None:
             srv.hang.set()
+        srv.stop.set()
         srv.shutdown()
         srv.server_close()
         thread.join(5)
@@ -339,6 +382,62 @@ def test_request_timeout_is_enforced(synth, tmp_path):
     assert not r.ok and "after 2 attempts" in r.failed["one.bin"]
 
 
+@pytest.mark.parametrize("where", ["body", "body-unsized", "head"])
+def test_a_trickling_server_is_cut_off_at_the_deadline(synth, tmp_path, where):
+    """One byte per 50 ms never trips the per-operation timeout; the per-file deadline ends it."""
+    src, manifest = synth
+    one = {"one.bin": manifest["one.bin"]}
+    start = time.monotonic()
+    with serve(src, drip=where) as srv:
+        r = F.fetch_dataset(
+            "ase-sword-shield", tmp_path / "d", base_url=srv.url, manifest=one, sizes={"one.bin": 10**6},
+            retries=5, backoff=0.0, timeout=5.0, deadline=0.5, out=io.StringIO(),
+        )
+        assert len(srv.requests) == 1, "a missed deadline is not retried"
+    assert time.monotonic() - start < 3.0
+    assert not r.ok and re.search(r"not complete within the 0.5 s deadline", r.failed["one.bin"]), r.failed
+    assert not (tmp_path / "d" / "one.bin").exists()
+
+
+@pytest.mark.parametrize("flood", ["declared", "undeclared"])
+def test_an_oversized_answer_is_refused_before_it_is_written(synth, tmp_path, flood):
+    """40 MB for a file the list says is 1000 bytes: stopped at the expected size, not written in full and hashed."""
+    src, manifest = synth
+    one = {"a_Motion.npy": manifest["a_Motion.npy"]}
+    dest = tmp_path / "d"
+    with serve(src, flood=flood) as srv:
+        r = F.fetch_dataset(
+            "ase-sword-shield", dest, base_url=srv.url, manifest=one, sizes={"a_Motion.npy": 1000},
+            hash_retries=1, out=io.StringIO(), **FAST,
+        )
+        assert len(srv.requests) == 2  # first try + 1 bounded re-download, like a hash mismatch
+        time.sleep(0.2)  # let the server notice the hang-up
+        assert srv.sent < 16 << 20, f"the client read {srv.sent:,} bytes of a 40 MB answer"
+    assert not r.ok and "larger than the expected 1,000 bytes" in r.failed["a_Motion.npy"], r.failed
+    assert not (dest / "a_Motion.npy").exists() and _no_parts(dest)
+
+
+def test_a_short_file_of_the_right_size_still_needs_the_hash(synth, tmp_path):
+    src, manifest = synth
+    with serve(src) as srv:
+        r = F.fetch_dataset("ase-sword-shield", tmp_path / "d", base_url=srv.url, manifest=manifest, sizes={n: (src / n).stat().st_size for n in manifest}, out=io.StringIO(), **FAST)
+    assert r.ok, r.summary()
+
+
+def test_sizes_of_unlisted_files_are_refused(synth, tmp_path):
+    src, manifest = synth
+    with pytest.raises(ValueError, match="sizes.*not in the manifest.*nope.bin"):
+        F.fetch_dataset("ase-sword-shield", tmp_path / "d", base_url="http://127.0.0.1:9/", manifest=manifest, sizes={"nope.bin": 3}, out=io.StringIO())
+
+
+def test_shipped_sizes_cover_the_manifest():
+    sizes = F.load_sizes("ase-sword-shield")
+    assert set(sizes) == set(F.load_manifest("ase-sword-shield"))
+    assert 16_000_000 < sum(sizes.values()) < 16_200_000
+    if (SHARED / "SHA256SUMS").is_file():
+        assert sizes == {n: (SHARED / n).stat().st_size for n in sizes}
+
+
 def test_ensure_dataset(synth, tmp_path):
     src, manifest = synth
     dest = tmp_path / "dest"
@@ -402,6 +501,17 @@ def test_cli_reports_failures_nonzero(monkeypatch, tmp_path, capsys):
     assert "88 file(s) FAILED" in cap.out and "RL_Avatar_Atk_2xCombo01_Motion.npy" in cap.out
     assert "88 of 88 files failed" in cap.err
     assert not list((tmp_path / "d").glob("RL_Avatar_*"))
+
+
+def test_cli_deadline_flag(monkeypatch, tmp_path, capsys):
+    """``--deadline`` reaches the download: a trickling server fails the first file instead of holding it for ever."""
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with serve(empty, drip="body-unsized", max_requests=1) as srv:
+        argv = ["data", "fetch", "ase-sword-shield", "--base-url", srv.url, "--dest", str(tmp_path / "d"), "--backoff", "0", "--retries", "0"]
+        rc = _cli_main(monkeypatch, argv + ["--deadline", "0.3"])
+    assert rc == 1
+    assert "RL_Avatar_Atk_2xCombo01_Motion.npy: FAILED: not complete within the 0.3 s deadline" in capsys.readouterr().out
 
 
 def test_cli_bad_base_url_exit_2(monkeypatch, tmp_path):

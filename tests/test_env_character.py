@@ -11,7 +11,7 @@ from unimax.config import ConfigError, load_config
 from unimax.envs.character_env import CharacterEnv
 from unimax.envs.config import CharacterEnvConfig
 from unimax.envs.observations import discriminator_observation_from_state, policy_observation
-from unimax.motion import rotations as rot
+from unimax import rotations as rot
 
 
 def make(warrior, lib=None, **kw) -> CharacterEnv:
@@ -175,8 +175,11 @@ def test_hybrid_starts_mix_reference_and_default(warrior, sword_shield_lib):
     assert 0.35 < frac < 0.65
     assert torch.all(env.motion_times[~env.from_reference] == 0)
     assert (env.motion_times[env.from_reference] > 0).float().mean() > 0.9
-    with pytest.raises(ValueError, match="needs reference motions"):
-        make(warrior, None, init_mode="hybrid")
+    from unimax.motion.builtin_clips import MANIFEST_PATH
+    from unimax.motion.manifest import read_manifest
+
+    given_none = make(warrior, None, init_mode="hybrid")  # motion_file "": the built-in clips (unimax.data.sources)
+    assert given_none.motion_lib.clip_names == [e.path.stem for e in read_manifest(MANIFEST_PATH)]
 
 
 def test_blown_up_simulation_truncates_its_episode_only(warrior):

@@ -26,7 +26,7 @@ def lib(warrior):
 def write_checkpoint(path: Path, lib, centers: torch.Tensor, seed: int = 0, progress_space: str = "normalized", legacy: bool = False) -> dict:
     """What ``UniMaxTrainer.state_dict`` stores, for the parts the evaluator reads."""
     from unimax.envs.observations import policy_observation_size
-    from unimax.learning.checkpoint import save_checkpoint
+    from unimax.learning.checkpoint import save_checkpoint, trainer_identity
     from unimax.learning.ppo import PPO
     from unimax.learning.unimax_config import UniMaxConfig, build_policy
 
@@ -38,17 +38,16 @@ def write_checkpoint(path: Path, lib, centers: torch.Tensor, seed: int = 0, prog
     for layer in (net.actor[-1], net.critic[-1]):  # an output layer far from its near-zero initialization, so inputs matter
         torch.nn.init.normal_(layer.weight)
     net.obs_normalizer.update(torch.randn(64, net.obs_dim))  # non-trivial statistics, which the evaluator must keep
-    state = {
-        "format": "unimax.trainer/1",
-        "config": dataclasses.asdict(cfg),
-        "samples": 1234,
-        "iteration": 7,
-        "ppo": PPO(net, cfg.ppo).state_dict(),
-        "centers": centers,
-        "clip_names": list(lib.clip_names),
-        "dataset_hash": lib.dataset_hash(),
-        "character": lib.character.name,
-    }
+    state = trainer_identity(
+        dataclasses.asdict(cfg),
+        samples=1234,
+        iteration=7,
+        centers=centers,
+        clip_names=lib.clip_names,
+        dataset_hash=lib.dataset_hash(),
+        character=lib.character.name,
+    )
+    state["ppo"] = PPO(net, cfg.ppo).state_dict()
     if legacy:  # written before skills.progress_space and networks.latent_scale existed: φ before normalizing, z unscaled
         del state["config"]["skills"]["progress_space"]
         del state["config"]["networks"]["latent_scale"]

@@ -18,7 +18,7 @@ from unimax.eval.reconstruction import (
     score_histogram,
     sensitivity,
 )
-from unimax.motion import rotations as rot
+from unimax import rotations as rot
 
 IDENTITY = torch.tensor([0.0, 0.0, 0.0, 1.0])
 

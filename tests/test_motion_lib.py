@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from unimax.character.kinematics import dofs_from_local_rotations, forward_kinematics, local_rotations_from_dofs
-from unimax.motion import rotations as rot
+from unimax import rotations as rot
 from unimax.motion.check import check_clip, mujoco_body_positions, qpos_trajectory
 from unimax.motion.clip import MotionClip
 from unimax.motion.motion_lib import MotionLib, gaussian_smooth

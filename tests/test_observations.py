@@ -11,7 +11,7 @@ import torch
 
 from unimax.character.kinematics import forward_kinematics, joint_rotations_from_body_rotations, local_rotations_from_dofs
 from unimax.envs.observations import discriminator_observation, policy_observation
-from unimax.motion import rotations as rot
+from unimax import rotations as rot
 
 
 def _random_pose(character, n: int, seed: int):

@@ -305,29 +305,3 @@ def test_gradient_norm_is_clipped():
     before = _clip_grads(opt, max_norm=0.5)
     after = torch.norm(torch.stack([p.grad.norm() for p in lin.parameters()]))
     assert before > 0.5 and after.item() == pytest.approx(0.5, rel=1e-5)
-
-
-def test_gym_driver_runs_with_time_limit_truncations():
-    pytest.importorskip("gymnasium")
-    from unimax.learning.gym_ppo import GymPPOConfig, train
-
-    # Pendulum never terminates and is truncated at 200 steps: exercises the final-obs bootstrap.
-    cfg = GymPPOConfig(env_id="Pendulum-v1", total_steps=512, num_envs=2, num_steps=128, eval_episodes=1,
-                       ppo=PPOConfig(num_epochs=1, num_mini_batches=2), log_every=1000)
-    result = train(cfg, log=lambda _: None)
-    assert result.steps == 512 and len(result.episode_returns) == 2
-    assert all(-2000.0 < r < 0.0 for r in result.episode_returns)
-    assert math.isfinite(result.eval_mean_return)
-
-
-def test_gym_driver_bootstraps_from_the_final_observation_not_the_reset_one():
-    from unimax.learning.gym_ppo import _final_values
-
-    ac = ActorCritic(2, 1, actor_hidden=(4,), critic_hidden=(4,))
-    final = np.array([None, np.array([3.0, -1.0]), np.array([5.0, 5.0])], dtype=object)
-    info = {"final_obs": final, "_final_obs": np.array([False, True, True])}
-    # env 1 was truncated; env 2 terminated (no bootstrap); env 0 is mid-episode
-    values = _final_values(ac, info, np.array([False, True, False]), num_envs=3)
-    expected = ac.value(ac.preprocess(torch.tensor([[3.0, -1.0]])))
-    assert values[0] == 0.0 and values[2] == 0.0 and values[1].item() == pytest.approx(expected.item())
-    assert _final_values(ac, info, np.zeros(3, dtype=bool), num_envs=3) is None

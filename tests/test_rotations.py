@@ -4,7 +4,7 @@ import math
 
 import torch
 
-from unimax.motion import rotations as rot
+from unimax import rotations as rot
 
 
 def _random_quats(n: int, seed: int = 0) -> torch.Tensor:

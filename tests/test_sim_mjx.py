@@ -180,6 +180,7 @@ def test_paper_preset_trains_checkpoints_and_resumes_on_mjx_at_tiny_size(tmp_pat
         "networks.actor_hidden=[16]", "networks.critic_hidden=[16]", "networks.disc_hidden=[16]",
         "disc.batch_size=8", "disc.mini_batches=1", "disc.replay_capacity=64", "ppo.num_mini_batches=2", "checkpoint_every=1",
     ]
+    tiny = [arg for override in tiny for arg in ("--set", override)]
     assert main(["train", "--preset", "paper", "--max-iterations", "2", "--quiet", *tiny]) == 0
     assert load_checkpoint(tmp_path / "run" / "checkpoint.pt")["config"]["env"]["backend"] == "mjx"
     assert main(["train", "--preset", "paper", "--resume", "--max-iterations", "1", "--quiet", *tiny]) == 0

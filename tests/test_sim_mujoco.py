@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from unimax.motion import rotations as rot
+from unimax import rotations as rot
 from unimax.sim import make_sim
 from unimax.sim.backend import BatchedSim
 from unimax.sim.model import build_sim_model

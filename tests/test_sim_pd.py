@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from unimax.character.kinematics import local_rotations_from_dofs
-from unimax.motion import rotations as rot
+from unimax import rotations as rot
 from unimax.motion.manifest import load_motion_file
 from unimax.motion.motion_lib import MotionLib
 from unimax.sim.mujoco_backend import MujocoBatchSim

@@ -242,3 +242,18 @@ def test_an_unwritable_run_folder_is_refused_before_anything_is_computed(tmp_pat
         open_run_folder(blocker / "run", "new")
     with pytest.raises(RunFolderError, match="has no checkpoint.pt"):
         open_run_folder(tmp_path / "empty", "resume")
+
+
+def test_resume_with_other_network_sizes_names_the_differing_keys(builtin_encoder, tmp_path):
+    """Not torch's size-mismatch traceback: the config keys, the checkpoint's values and the config's."""
+    from unimax.learning.run_folder import RunFolderError
+    from unimax.learning.unimax_trainer import train_from_config
+
+    train_from_config(_config(builtin_encoder, tmp_path), quiet=True, max_iterations=1)
+    before = (tmp_path / "scalars.csv").read_text()
+    bigger = _config(builtin_encoder, tmp_path, "networks.actor_hidden=[64,32]", "networks.disc_hidden=[48]", "ppo.learning_rate=0.001")
+    with pytest.raises(RunFolderError, match=r"checkpoint\.pt.*networks\.actor_hidden: checkpoint \[32\], config \[64, 32\]; networks\.disc_hidden: checkpoint \[32\], config \[48\]") as err:
+        train_from_config(bigger, resume=True, quiet=True, max_iterations=1)
+    assert "learning_rate" not in str(err.value), "settings a resume may change are not named"
+    assert "\n" not in str(err.value)
+    assert (tmp_path / "scalars.csv").read_text() == before, "a refused resume touches nothing"

@@ -23,7 +23,10 @@ COMMAND_MODULES: list[str] = [
     "unimax.learning.pack",
     "unimax.demo",
     "unimax.eval.commands",
+    "unimax.eval.compare_commands",
+    "unimax.tasks.commands",
     "unimax.viz.policy_video",
+    "unimax.export.commands",
 ]
 
 
@@ -37,7 +40,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:
+        # bare key=value was `unimax train`'s old override spelling; every command now takes --set
+        hint = "; config overrides are given as --set KEY=VALUE" if any("=" in a and not a.startswith("-") for a in unknown) else ""
+        parser.error(f"unrecognized arguments: {' '.join(unknown)}{hint}")
     try:
         return int(args.func(args) or 0)
     except (ConfigError, FileNotFoundError, ValueError) as err:

@@ -1,9 +1,10 @@
 """Typed configuration: dataclasses filled from YAML presets and ``key=value`` overrides.
 
-A preset is a YAML mapping whose keys mirror a dataclass tree. Every key is checked:
-an unknown key, or a value of the wrong type, raises :class:`ConfigError` naming the
-full dotted key and the file it came from, so a typo never silently falls back to a
-default.
+A preset is a YAML mapping whose keys mirror a dataclass tree (the shipped ones live in
+``unimax/presets``). Every key is checked: an unknown key, a value of the wrong type, or a
+string outside a field's ``Literal`` choices raises :class:`ConfigError` naming the full
+dotted key, the allowed values and the file it came from, so a typo never silently falls
+back to a default. A choice is therefore a ``Literal`` field, never a ``str`` checked later.
 """
 
 from __future__ import annotations
@@ -19,11 +20,19 @@ import yaml
 
 T = TypeVar("T")
 
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+# Presets ship inside the package (``pyproject.toml`` package data), so a plain
+# ``pip install .`` finds them from any working directory.
+PRESET_DIR = Path(__file__).resolve().parent / "presets"
 
 
 class ConfigError(ValueError):
     """A configuration key or value that does not fit the schema."""
+
+
+def _did_you_mean(word: str, choices: list[str]) -> str:
+    """`` (did you mean 'x'?)`` for the closest choice, or "" — typos are the usual cause."""
+    close = difflib.get_close_matches(word, choices, n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def _coerce(value: Any, annotation: Any, key: str, source: str) -> Any:
@@ -47,7 +56,8 @@ def _coerce(value: Any, annotation: Any, key: str, source: str) -> Any:
         raise ConfigError(errors[0] if errors else f"{source}: bad value for '{key}'")
     if origin is typing.Literal:
         if value not in args:
-            raise ConfigError(f"{source}: '{key}' must be one of {list(args)}, got {value!r}")
+            hint = _did_you_mean(str(value), [str(a) for a in args])
+            raise ConfigError(f"{source}: '{key}' must be one of {list(args)}, got {value!r}{hint}")
         return value
     if origin in (list, tuple):
         if not isinstance(value, (list, tuple)):
@@ -95,8 +105,7 @@ def _build(cls: type[T], data: dict[str, Any], prefix: str, source: str) -> T:
     for name, value in data.items():
         key = f"{prefix}.{name}" if prefix else name
         if name not in fields:
-            close = difflib.get_close_matches(name, list(fields), n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            hint = _did_you_mean(name, list(fields))
             raise ConfigError(f"{source}: unknown key '{key}'{hint}; valid keys: {sorted(fields)}")
         kwargs[name] = _coerce(value, hints[name], key, source)
     return cls(**kwargs)
@@ -132,15 +141,20 @@ def flag_overrides(args: Any, mapping: dict[str, str]) -> list[str]:
     return [f"{key}={getattr(args, flag)}" for flag, key in mapping.items() if getattr(args, flag, None) is not None]
 
 
+def preset_names() -> list[str]:
+    """The presets shipped with the package, by name."""
+    return sorted(p.stem for p in PRESET_DIR.glob("*.yaml"))
+
+
 def resolve_preset(name_or_path: str | Path) -> Path:
+    """A YAML path as given, else the preset of that name shipped in ``unimax/presets``."""
     path = Path(name_or_path)
     if path.suffix in (".yaml", ".yml") and path.exists():
         return path
-    candidate = CONFIG_DIR / f"{name_or_path}.yaml"
+    candidate = PRESET_DIR / f"{name_or_path}.yaml"
     if candidate.exists():
         return candidate
-    known = sorted(p.stem for p in CONFIG_DIR.glob("*.yaml"))
-    raise ConfigError(f"no preset '{name_or_path}' (looked for {candidate}); presets: {known}")
+    raise ConfigError(f"no preset '{name_or_path}' (looked for {candidate}); presets: {preset_names()}")
 
 
 def read_yaml_file(path: str | Path, error: type[Exception] = ConfigError) -> Any:

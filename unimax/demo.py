@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Callable
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
+SHIPPED_BUILTIN_MODEL = REPO_ROOT / "models" / "builtin"  # models/README.md: how it was trained and measured
 SWORD_SHIELD_DIRNAME = "ase_sword_shield"
 SWORD_SHIELD_DEMO_CLIP = "RL_Avatar_Atk_SlashDown_Motion"
 CHECK_CHARACTERS = ("warrior", "humanoid")
@@ -203,6 +204,43 @@ def step_policy_video(ctx: DemoContext) -> bool:
     return True
 
 
+def step_shipped_controller(ctx: DemoContext) -> bool:
+    """The shipped built-in controller (models/builtin), 10 s from each clip's first frame: video and survival.
+
+    The demo's own stage 2 trains for minutes to show the pipeline; this is what a long run
+    of the same pipeline gives on the same clips.
+    """
+    from unimax.character import load_character
+    from unimax.eval.config import EvalConfig, SurvivalConfig
+    from unimax.eval.loading import load_skill_space, load_subject
+    from unimax.eval.survival import run_survival
+    from unimax.motion.builtin_clips import builtin_manifest
+    from unimax.motion.motion_lib import MotionLib
+    from unimax.viz.policy_video import record_policy
+
+    model = SHIPPED_BUILTIN_MODEL
+    if not (model / "checkpoint.pt").is_file():
+        ctx.log(f"no shipped built-in controller at {model}: skipped")
+        ctx.sections.append(f"## Shipped built-in controller\n\nSkipped: none at `{model}` (models/README.md says whether one ships yet).\n")
+        return True
+    lib = MotionLib.from_path(builtin_manifest(), load_character("warrior"))
+    steps = 90 if ctx.quick else 300
+    ctx.log(f"the shipped controller {model} on every built-in clip for {steps / 30:.0f} s")
+    for path in record_policy(str(model), lib, ctx.out / "shipped" / "builtin_controller", steps=steps, width=ctx.render.width, height=ctx.render.height):
+        ctx.add_file(path)
+    cfg = EvalConfig()
+    space = load_skill_space(cfg, lib, [str(model)])
+    subject = load_subject(str(model), lib, space, cfg)
+    survival = run_survival(subject, lib, space, SurvivalConfig(steps=steps), log=ctx.log).metrics
+    per_clip = ", ".join(f"{name} {100 * v:.0f}%" for name, v in survival["per_clip"].items())
+    ctx.sections.append(
+        f"## Shipped built-in controller (`models/builtin`)\n\nConditioned on each clip's center u_i from its first frame for "
+        f"{steps / 30:.0f} s: {100 * survival['survival_rate']:.0f}% of rollouts stay up ({per_clip}). "
+        f"Video `shipped/builtin_controller.mp4`, contact sheet `shipped/builtin_controller.png`.\n"
+    )
+    return True
+
+
 #: The demo, in order. Later stages append their steps here.
 STEPS: list[tuple[str, Step]] = [
     ("check built-in clips", step_check_builtin),
@@ -211,6 +249,7 @@ STEPS: list[tuple[str, Step]] = [
     ("stage 1: encoder", step_encoder),
     ("stage 2: UniMax controller", step_train),
     ("video of the controller", step_policy_video),
+    ("shipped built-in controller", step_shipped_controller),
 ]
 
 

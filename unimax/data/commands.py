@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
-from unimax.data.fetch import DATASETS, default_data_dir, fetch_dataset, get_dataset
+from unimax.data.fetch import DATASETS, DEFAULT_DEADLINE, default_data_dir, fetch_dataset, get_dataset, load_manifest, verify_dataset
 
 
 def register(subparsers) -> None:
@@ -27,9 +28,21 @@ def register(subparsers) -> None:
     )
     fetch.add_argument("--base-url", default=None, help="folder URL to download from (default: the dataset's upstream URL)")
     fetch.add_argument("--retries", type=int, default=4, help="retries per file after a dropped/failed transfer (default 4)")
-    fetch.add_argument("--timeout", type=float, default=30.0, help="seconds per network operation (default 30)")
+    fetch.add_argument("--timeout", type=float, default=30.0, help="seconds one network operation may wait (default 30)")
+    fetch.add_argument(
+        "--deadline", type=float, default=DEFAULT_DEADLINE, help=f"seconds one file may take, all retries included (default {DEFAULT_DEADLINE:g})"
+    )
     fetch.add_argument("--backoff", type=float, default=0.5, help="first retry pause in seconds, doubled each retry (default 0.5)")
     fetch.set_defaults(func=cmd_fetch)
+
+    manifest = data_sub.add_parser(
+        "manifest",
+        help="verify a dataset's folder and write the YAML manifest of its clips (for a copy not fetched by unimax)",
+    )
+    manifest.add_argument("dataset", choices=sorted(k for k, spec in DATASETS.items() if spec.clips_manifest))
+    manifest.add_argument("--dest", default=None, help="the dataset's folder (default: where fetch puts it)")
+    manifest.add_argument("--out", required=True, help="manifest to write (YAML; clips listed by absolute path)")
+    manifest.set_defaults(func=cmd_manifest)
 
     subset = data_sub.add_parser("subset", help="write a manifest of a few clips of a dataset (e.g. for a CPU run)")
     subset.add_argument("source", help="dataset name (ase-sword-shield), folder or manifest")
@@ -49,6 +62,7 @@ def cmd_fetch(args: argparse.Namespace) -> int:
         base_url=args.base_url,
         retries=args.retries,
         timeout=args.timeout,
+        deadline=args.deadline,
         backoff=args.backoff,
         out=sys.stdout,
     )
@@ -56,6 +70,21 @@ def cmd_fetch(args: argparse.Namespace) -> int:
         return 0
     print(f"unimax: error: {len(result.failed)} of {result.total} files failed (see above)", file=sys.stderr)
     return 1
+
+
+def cmd_manifest(args: argparse.Namespace) -> int:
+    from unimax.data.clips_manifest import write_clips_manifest
+
+    spec = get_dataset(args.dataset)
+    folder = Path(args.dest).expanduser() if args.dest is not None else default_data_dir(spec.dirname)
+    files = load_manifest(spec)
+    problems = verify_dataset(folder, files)
+    if problems:
+        listed = "; ".join(f"{name}: {why}" for name, why in list(problems.items())[:3])
+        raise FileNotFoundError(f"{folder} is not a complete {spec.key} dataset ({len(problems)} of {len(files)} files missing or bad: {listed})")
+    written, count = write_clips_manifest(spec, folder, files, args.out)
+    print(f"wrote {written}: {count} clips of {folder}")
+    return 0
 
 
 def cmd_subset(args: argparse.Namespace) -> int:

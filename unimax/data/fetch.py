@@ -19,7 +19,11 @@ Guarantees of :func:`fetch_dataset`:
   of times with (configurable) exponential backoff; a hash mismatch deletes the
   temp file and re-downloads a bounded number of times, then reports the file,
   the expected and the actual hash;
-* every request has a timeout.
+* every socket operation has a timeout, and every file a total deadline over all
+  its attempts (a server that trickles a byte at a time never trips a timeout);
+* no file is read past its expected size: the package ships the byte size of
+  every file (``ase_sword_shield.sizes.txt``), so a 40 MB answer for a 180 KB
+  file is stopped at 180 KB instead of being written in full and then hashed.
 
 Other code should locate the data with :func:`default_data_dir` or, to also
 download it when missing, :func:`ensure_dataset`.
@@ -34,13 +38,14 @@ import importlib.resources
 import os
 import socket
 import sys
+import threading
 import time
 import urllib.error
 import urllib.parse
 import urllib.request
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Iterator, Mapping
+from typing import IO, Callable, Iterator, Mapping
 
 from unimax.atomic import atomic_write_text, fsync_dir
 
@@ -59,6 +64,7 @@ __all__ = [
     "fetch_dataset",
     "get_dataset",
     "load_manifest",
+    "load_sizes",
     "parse_manifest",
     "verify_dataset",
 ]
@@ -68,6 +74,10 @@ USER_AGENT = "unimax-data-fetch/0.1 (+urllib)"
 LICENSE_FILE = "LICENSE-NOTE.txt"
 SUMS_FILE = "SHA256SUMS"
 DATA_ENV = "UNIMAX_DATA"
+# Bound for a file whose size no shipped list gives (a dataset without a sizes list, or a
+# manifest passed in by hand): generous for motion data, but a runaway answer still ends.
+UNLISTED_SIZE_LIMIT = 1 << 30
+DEFAULT_DEADLINE = 300.0  # seconds per file, all attempts: the largest Sword&Shield file (472 KB) even at 1.6 KB/s
 
 # Verified against the nv-tlabs/ASE repository: default branch ``main``, commit
 # 28952a3d3a42434e74a9251a14725fa4e2627b57, folder
@@ -95,6 +105,40 @@ include this data; it was downloaded by `unimax data fetch ase-sword-shield`.
 """
 
 
+# DeepMimic (xbpeng/DeepMimic, MIT): the 22 humanoid3d clips and their character file at the
+# commit below; every file's SHA-256 there was checked against deepmimic_humanoid.sha256.
+DEEPMIMIC_COMMIT = "1f915c52fcd4b95b5f5f15b759ae91bd81e9a801"
+DEEPMIMIC_URL = f"https://raw.githubusercontent.com/xbpeng/DeepMimic/{DEEPMIMIC_COMMIT}/data/"
+
+DEEPMIMIC_LICENSE = f"""\
+DeepMimic humanoid motions (https://github.com/xbpeng/DeepMimic, commit {DEEPMIMIC_COMMIT},
+data/motions/ and data/characters/humanoid3d.txt), downloaded by `unimax data fetch deepmimic-humanoid`.
+They are distributed under the repository's MIT License:
+
+MIT License
+
+Copyright (c) 2018 Xue Bin Peng
+
+Permission is hereby granted, free of charge, to any person obtaining a copy
+of this software and associated documentation files (the "Software"), to deal
+in the Software without restriction, including without limitation the rights
+to use, copy, modify, merge, publish, distribute, sublicense, and/or sell
+copies of the Software, and to permit persons to whom the Software is
+furnished to do so, subject to the following conditions:
+
+The above copyright notice and this permission notice shall be included in all
+copies or substantial portions of the Software.
+
+THE SOFTWARE IS PROVIDED "AS IS", WITHOUT WARRANTY OF ANY KIND, EXPRESS OR
+IMPLIED, INCLUDING BUT NOT LIMITED TO THE WARRANTIES OF MERCHANTABILITY,
+FITNESS FOR A PARTICULAR PURPOSE AND NONINFRINGEMENT. IN NO EVENT SHALL THE
+AUTHORS OR COPYRIGHT HOLDERS BE LIABLE FOR ANY CLAIM, DAMAGES OR OTHER
+LIABILITY, WHETHER IN AN ACTION OF CONTRACT, TORT OR OTHERWISE, ARISING FROM,
+OUT OF OR IN CONNECTION WITH THE SOFTWARE OR THE USE OR OTHER DEALINGS IN THE
+SOFTWARE.
+"""
+
+
 class FetchError(RuntimeError):
     """A dataset file could not be downloaded and verified."""
 
@@ -107,6 +151,11 @@ class DatasetSpec:
     manifest_resource: str  # file inside the unimax.data package (sha256sum format)
     license_text: str
     description: str = ""
+    sizes_resource: str = ""  # file inside unimax.data, "<bytes>  <name>" per line; "": sizes unknown
+    # for a dataset whose upstream has no manifest: the YAML manifest written after a complete
+    # fetch, listing every file under ``clips_under`` (``motions/``)
+    clips_manifest: str = ""
+    clips_under: str = ""
 
 
 DATASETS: dict[str, DatasetSpec] = {
@@ -117,6 +166,18 @@ DATASETS: dict[str, DatasetSpec] = {
         manifest_resource="ase_sword_shield.sha256",
         license_text=ASE_SWORD_SHIELD_LICENSE,
         description="Reallusion Sword & Shield clips from ASE (87 clips + yaml, ~16 MB, noncommercial)",
+        sizes_resource="ase_sword_shield.sizes.txt",
+    ),
+    "deepmimic-humanoid": DatasetSpec(
+        key="deepmimic-humanoid",
+        dirname="deepmimic_humanoid",
+        base_url=DEEPMIMIC_URL,
+        manifest_resource="deepmimic_humanoid.sha256",
+        license_text=DEEPMIMIC_LICENSE,
+        description="DeepMimic's humanoid3d motions (22 clips + character file, ~2.5 MB, MIT), for the humanoid",
+        sizes_resource="deepmimic_humanoid.sizes.txt",
+        clips_manifest="deepmimic_humanoid.yaml",
+        clips_under="motions/",
     ),
 }
 
@@ -149,51 +210,68 @@ def default_data_dir(name: str = "ase_sword_shield") -> Path:
 # ----------------------------------------------------------------- manifests
 
 
-def resolve_motion_source(source: str) -> Path:
-    """A path as given, or a dataset name (``ase-sword-shield``) resolved to its data directory."""
-    path = Path(source).expanduser()
-    if path.exists():
-        return path
-    try:
-        spec = get_dataset(source)
-    except ValueError:
-        raise FileNotFoundError(f"motions {source!r} is neither an existing path nor a known dataset name") from None
-    path = default_data_dir(spec.dirname)
-    if not path.exists():
-        raise FileNotFoundError(f"dataset {spec.key!r} is not at {path}: fetch it (unimax data) or set UNIMAX_DATA to its root")
-    return path
-
-
-def parse_manifest(text: str, source: str = "manifest") -> dict[str, str]:
-    """Parse ``sha256sum`` output (``<hex>  <name>`` per line) into {name: hex}."""
-    out: dict[str, str] = {}
+def _parse_listing(text: str, source: str, what: str) -> Iterator[tuple[int, str, str]]:
+    """(line number, value, file name) of every ``<value>  <name>`` line (sha256sum and ``du -b`` style)."""
+    found = False
     for lineno, raw in enumerate(text.splitlines(), 1):
         line = raw.strip()
         if not line or line.startswith("#"):
             continue
         parts = line.split(None, 1)
         if len(parts) != 2:
-            raise ValueError(f"{source}:{lineno}: expected '<sha256>  <file>', got {raw!r}")
-        digest, name = parts[0].lower(), parts[1].lstrip("*")
-        if len(digest) != 64 or any(c not in "0123456789abcdef" for c in digest):
-            raise ValueError(f"{source}:{lineno}: bad sha256 {parts[0]!r}")
+            raise ValueError(f"{source}:{lineno}: expected '<{what}>  <file>', got {raw!r}")
+        name = parts[1].lstrip("*")
         _check_name(name)
-        out[name] = digest
-    if not out:
+        found = True
+        yield lineno, parts[0], name
+    if not found:
         raise ValueError(f"{source}: no entries")
+
+
+def parse_manifest(text: str, source: str = "manifest") -> dict[str, str]:
+    """Parse ``sha256sum`` output (``<hex>  <name>`` per line) into {name: hex}."""
+    out: dict[str, str] = {}
+    for lineno, value, name in _parse_listing(text, source, "sha256"):
+        digest = value.lower()
+        if len(digest) != 64 or any(c not in "0123456789abcdef" for c in digest):
+            raise ValueError(f"{source}:{lineno}: bad sha256 {value!r}")
+        out[name] = digest
     return out
+
+
+def parse_sizes(text: str, source: str = "sizes") -> dict[str, int]:
+    """Parse ``<bytes>  <name>`` lines into {name: bytes}."""
+    out: dict[str, int] = {}
+    for lineno, value, name in _parse_listing(text, source, "bytes"):
+        if not value.isdigit():
+            raise ValueError(f"{source}:{lineno}: bad byte count {value!r}")
+        out[name] = int(value)
+    return out
+
+
+def _resource_text(name: str) -> str:
+    return importlib.resources.files("unimax.data").joinpath(name).read_text("utf-8")
 
 
 def load_manifest(spec: DatasetSpec | str) -> dict[str, str]:
     """The shipped {file name: sha256} of a dataset."""
     if isinstance(spec, str):
         spec = get_dataset(spec)
-    text = importlib.resources.files("unimax.data").joinpath(spec.manifest_resource).read_text("utf-8")
-    return parse_manifest(text, spec.manifest_resource)
+    return parse_manifest(_resource_text(spec.manifest_resource), spec.manifest_resource)
+
+
+def load_sizes(spec: DatasetSpec | str) -> dict[str, int]:
+    """The shipped {file name: bytes} of a dataset ({} when it ships no sizes): how far a download may run.
+
+    A separate list, not a column of the SHA-256 one, so that stays ``sha256sum -c`` input."""
+    if isinstance(spec, str):
+        spec = get_dataset(spec)
+    return parse_sizes(_resource_text(spec.sizes_resource), spec.sizes_resource) if spec.sizes_resource else {}
 
 
 def _check_name(name: str) -> None:
-    if not name or name in (".", "..") or "/" in name or "\\" in name or name.startswith("."):
+    """A relative path of plain parts ("a.npy", "motions/walk.txt"): no "..", no hidden or empty part."""
+    if not name or "\\" in name or any(not part or part in (".", "..") or part.startswith(".") for part in name.split("/")):
         raise ValueError(f"refusing unsafe file name in manifest: {name!r}")
 
 
@@ -259,6 +337,87 @@ class _Fatal(Exception):
     """Permanent problem for this file (e.g. HTTP 404)."""
 
 
+class _Oversized(Exception):
+    """The server sent (or announced) more bytes than the file has: wrong content, like a hash mismatch."""
+
+
+class _DeadlineExceeded(Exception):
+    """The file's total deadline passed."""
+
+
+class _Watchdog:
+    """Shuts a transfer's sockets down at the file's deadline.
+
+    A socket timeout bounds one operation, so a server sending a byte just inside it (in
+    the headers or the body) would hold a read open for ever; a shut-down socket makes
+    any blocked read return at once, whatever the server's pace.
+    """
+
+    def __init__(self, deadline_at: float) -> None:
+        self.deadline_at = deadline_at
+        self._timers: list[threading.Timer] = []
+
+    def remaining(self) -> float:
+        return self.deadline_at - time.monotonic()
+
+    def watch(self, sock: socket.socket) -> None:
+        timer = threading.Timer(max(0.0, self.remaining()), _shut_down, (sock,))
+        timer.daemon = True
+        timer.start()
+        self._timers.append(timer)
+
+    def cancel(self) -> None:
+        for timer in self._timers:
+            timer.cancel()
+        self._timers.clear()
+
+
+def _shut_down(sock: socket.socket) -> None:
+    with contextlib.suppress(OSError):
+        sock.shutdown(socket.SHUT_RDWR)
+
+
+def _watched_connection(http_class: type, watch: Callable[[socket.socket], None]) -> Callable[..., http.client.HTTPConnection]:
+    """A factory of ``http_class`` connections that hand their socket to ``watch`` once connected."""
+
+    def make(*args, **kwargs) -> http.client.HTTPConnection:
+        conn = http_class(*args, **kwargs)
+        connect = conn.connect
+
+        def connect_and_watch() -> None:
+            connect()
+            watch(conn.sock)
+
+        conn.connect = connect_and_watch  # type: ignore[method-assign]
+        return conn
+
+    return make
+
+
+class _WatchedMixin:
+    """urllib handlers whose connections are watched (http and https alike, proxies included)."""
+
+    watch: Callable[[socket.socket], None]
+
+    def do_open(self, http_class, req, **kwargs):  # type: ignore[no-untyped-def]
+        return super().do_open(_watched_connection(http_class, self.watch), req, **kwargs)  # type: ignore[misc]
+
+
+class _WatchedHTTPHandler(_WatchedMixin, urllib.request.HTTPHandler):
+    pass
+
+
+class _WatchedHTTPSHandler(_WatchedMixin, urllib.request.HTTPSHandler):
+    pass
+
+
+def _opener(watchdog: _Watchdog) -> urllib.request.OpenerDirector:
+    handlers = [_WatchedHTTPHandler(), _WatchedHTTPSHandler()]
+    for handler in handlers:
+        handler.watch = watchdog.watch
+    return urllib.request.build_opener(*handlers)
+
+
 def _file_url(base_url: str, name: str) -> str:
     return base_url.rstrip("/") + "/" + urllib.parse.quote(name)
 
@@ -277,19 +436,33 @@ def _dir_lock(dest: Path) -> Iterator[None]:
             fcntl.flock(f.fileno(), fcntl.LOCK_UN)
 
 
-def _transfer(url: str, part: Path, timeout: float) -> tuple[int, int]:
-    """One HTTP attempt into ``part`` (resuming it when possible).
+def _transfer(url: str, part: Path, timeout: float, limit: int, watchdog: _Watchdog) -> tuple[int, int]:
+    """One HTTP attempt into ``part`` (resuming it when possible), never past ``limit`` bytes of file
+    nor the watchdog's deadline.
 
-    Returns (bytes received this attempt, offset resumed from). Raises
-    ``_Retryable`` for transient failures, ``_Fatal`` for permanent ones.
+    Returns (bytes received this attempt, offset resumed from). Raises ``_Retryable`` for
+    transient failures, ``_Fatal`` for permanent ones, ``_Oversized`` past ``limit`` and
+    ``_DeadlineExceeded`` past the deadline.
     """
+    try:
+        return _attempt(url, part, min(timeout, max(watchdog.remaining(), 1e-3)), limit, watchdog)
+    except (_Retryable, _Fatal):
+        if watchdog.remaining() <= 0:  # the watchdog cut the connection: say why
+            raise _DeadlineExceeded() from None
+        raise
+    finally:
+        watchdog.cancel()
+
+
+def _attempt(url: str, part: Path, timeout: float, limit: int, watchdog: _Watchdog) -> tuple[int, int]:
+    """The request (a Range from the end of ``part``) and the body into ``part``; see :func:`_transfer`."""
     offset = part.stat().st_size if part.exists() else 0
     headers = {"User-Agent": USER_AGENT, "Accept-Encoding": "identity"}
     if offset:
         headers["Range"] = f"bytes={offset}-"
     req = urllib.request.Request(url, headers=headers)
     try:
-        resp = urllib.request.urlopen(req, timeout=timeout)
+        resp = _opener(watchdog).open(req, timeout=timeout)
     except urllib.error.HTTPError as err:
         err.close()
         if err.code == 416 and offset:
@@ -316,11 +489,15 @@ def _transfer(url: str, part: Path, timeout: float) -> tuple[int, int]:
                 offset, mode = 0, "wb"
             length_header = resp.headers.get("Content-Length")
             length = int(length_header) if length_header and length_header.isdigit() else None
+            if length is not None and offset + length > limit:
+                raise _Oversized(f"the server announces {offset + length:,} bytes")
             with open(part, mode) as f:
                 while True:
                     chunk = resp.read(CHUNK)
                     if not chunk:
                         break
+                    if offset + received + len(chunk) > limit:
+                        raise _Oversized(f"the server sent more than {limit:,} bytes")
                     f.write(chunk)
                     received += len(chunk)
                 f.flush()
@@ -352,31 +529,55 @@ def _fetch_one(
     hash_retries: int,
     backoff: float,
     timeout: float,
+    size: int | None,
+    deadline: float,
 ) -> tuple[int, str]:
-    """Download ``name`` into ``dest`` and verify it. Returns (bytes transferred, note)."""
+    """Download ``name`` into ``dest`` and verify it, within ``deadline`` seconds and never past
+    ``size`` bytes (:data:`UNLISTED_SIZE_LIMIT` when unknown). Returns (bytes transferred, note)."""
     final = dest / name
-    part = dest / f".{name}.part"
+    final.parent.mkdir(parents=True, exist_ok=True)  # names may hold folders ("motions/walk.txt")
+    part = final.with_name(f".{final.name}.part")
     conn_failures = hash_failures = 0
     transferred = 0
     resumed_from = 0
+    limit = UNLISTED_SIZE_LIMIT if size is None else size
+    watchdog = _Watchdog(time.monotonic() + deadline)
+
+    def missed_deadline() -> FetchError:
+        have = part.stat().st_size if part.exists() else 0
+        return FetchError(
+            f"not complete within the {deadline:g} s deadline ({have:,} of {_size_text(size)} bytes; "
+            f"the part is kept and a rerun resumes it; --deadline allows more) ({url})"
+        )
+
     while True:
         try:
-            got, offset = _transfer(url, part, timeout)
+            got, offset = _transfer(url, part, timeout, limit, watchdog)
+        except _DeadlineExceeded:
+            raise missed_deadline() from None
         except _Fatal as err:
             part.unlink(missing_ok=True)
             raise FetchError(str(err)) from None
+        except _Oversized as err:
+            part.unlink(missing_ok=True)
+            hash_failures += 1
+            if hash_failures > hash_retries:
+                raise FetchError(f"answer larger than the expected {limit:,} bytes of {name} after {hash_failures} attempt(s): {err} ({url})") from None
+            continue
         except _Retryable as err:
             conn_failures += 1
             if conn_failures > retries:
                 raise FetchError(f"download failed after {conn_failures} attempts: {err} ({url})") from None
             if backoff > 0:
-                time.sleep(min(backoff * 2 ** (conn_failures - 1), 30.0))
+                time.sleep(max(0.0, min(backoff * 2 ** (conn_failures - 1), 30.0, watchdog.remaining())))
             continue
         transferred += got
         if offset and not resumed_from:
             resumed_from = offset
         actual = _sha256(part) if part.exists() else hashlib.sha256(b"").hexdigest()
         if actual != expected:
+            if watchdog.remaining() <= 0:  # cut off at the deadline (a body without a length): keep it to resume
+                raise missed_deadline()
             part.unlink(missing_ok=True)
             hash_failures += 1
             if hash_failures > hash_retries:
@@ -386,9 +587,13 @@ def _fetch_one(
                 )
             continue
         os.replace(part, final)
-        fsync_dir(dest)
+        fsync_dir(final.parent)
         note = f"resumed at {resumed_from:,} B" if resumed_from else "downloaded"
         return transferred, note
+
+
+def _size_text(size: int | None) -> str:
+    return "unknown" if size is None else f"{size:,}"
 
 
 def fetch_dataset(
@@ -397,10 +602,12 @@ def fetch_dataset(
     *,
     base_url: str | None = None,
     manifest: Mapping[str, str] | None = None,
+    sizes: Mapping[str, int] | None = None,
     retries: int = 4,
     hash_retries: int = 1,
     backoff: float = 0.5,
     timeout: float = 30.0,
+    deadline: float = DEFAULT_DEADLINE,
     out: IO[str] | None = None,
     write_license: bool = True,
 ) -> FetchResult:
@@ -411,6 +618,10 @@ def fetch_dataset(
     names are appended). ``retries`` bounds the re-tries after a transfer
     failure per file, ``hash_retries`` the re-downloads after a hash mismatch;
     the pause before the k-th retry is ``backoff * 2**(k-1)`` seconds.
+    ``timeout`` bounds one socket operation, ``deadline`` one file (every attempt and
+    pause together). ``sizes`` ({file name: bytes}, default: the shipped list when
+    ``manifest`` is not given) caps what is read of each file; unlisted files are
+    capped at :data:`UNLISTED_SIZE_LIMIT`.
     Never raises for a per-file failure: see ``FetchResult.failed``/``.ok``.
     Raises ``ValueError`` for bad arguments.
     """
@@ -419,12 +630,16 @@ def fetch_dataset(
     files = dict(manifest) if manifest is not None else load_manifest(spec)
     for name in files:
         _check_name(name)
+    sizes = dict(sizes) if sizes is not None else {} if manifest is not None else load_sizes(spec)
+    unlisted = sorted(set(sizes) - set(files))
+    if unlisted:
+        raise ValueError(f"sizes name file(s) not in the manifest: {unlisted[:5]}")
     base_url = base_url or spec.base_url
     scheme = urllib.parse.urlsplit(base_url).scheme
     if scheme not in ("http", "https", "file"):
         raise ValueError(f"--base-url must be an http(s):// or file:// URL, got {base_url!r}")
-    if retries < 0 or hash_retries < 0 or backoff < 0 or timeout <= 0:
-        raise ValueError("retries/hash_retries/backoff must be >= 0 and timeout > 0")
+    if retries < 0 or hash_retries < 0 or backoff < 0 or timeout <= 0 or not deadline > 0:
+        raise ValueError("retries/hash_retries/backoff must be >= 0, timeout and deadline > 0")
     dest = Path(dest).expanduser() if dest is not None else default_data_dir(spec.dirname)
     if dest.exists() and not dest.is_dir():
         raise ValueError(f"destination {dest} exists and is not a directory")
@@ -461,6 +676,8 @@ def fetch_dataset(
                     hash_retries=hash_retries,
                     backoff=backoff,
                     timeout=timeout,
+                    size=sizes.get(name),
+                    deadline=deadline,
                 )
             except FetchError as err:
                 result.failed[name] = str(err)
@@ -469,6 +686,11 @@ def fetch_dataset(
             result.downloaded.append(name)
             result.bytes_downloaded += nbytes
             say(f"{tag}: {note}, verified ({final.stat().st_size:,} B, {nbytes:,} B transferred)")
+    if result.ok and spec.clips_manifest:
+        from unimax.data.clips_manifest import write_clips_manifest  # here: downloads need only the standard library
+
+        written, count = write_clips_manifest(spec, dest, files)
+        say(f"wrote {written} ({count} clips)")
     say(result.summary())
     return result
 

@@ -20,10 +20,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import yaml
-
-from unimax.data.fetch import resolve_motion_source
-from unimax.motion.manifest import ManifestEntry, resolve_dataset, short_clip_name
+from unimax.data.sources import resolve_motion_source
+from unimax.motion.manifest import ManifestEntry, resolve_dataset, short_clip_name, write_manifest
 
 
 SUBSET_PRESETS: dict[str, tuple[str, ...]] = {
@@ -63,8 +61,5 @@ def write_subset_manifest(source: str, names: list[str], out: str | Path) -> lis
         raise ValueError("give at least one clip name")
     root = resolve_motion_source(source)
     picked = pick_clips(resolve_dataset(root), names, str(root))
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    doc = {"motions": [{"file": str(e.path.resolve()), "weight": 1.0} for e in picked]}
-    out.write_text(f"# {len(picked)} clips of {root.resolve()} (unimax data subset)\n" + yaml.safe_dump(doc, sort_keys=False))
+    write_manifest([e.path for e in picked], out, f"{len(picked)} clips of {root.resolve()} (unimax data subset)")
     return picked

@@ -7,20 +7,20 @@ import json
 from pathlib import Path
 
 from unimax.config import flag_overrides, load_config
+from unimax.config_cli import add_config_arguments
 from unimax.encoder.config import METHODS, EncoderConfig
 
 COMPARE_ORDER = ("classification", "metric", "random")
 
 
 def _add_training_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--motions", required=True, help="a manifest (.yaml), a folder of clips, or one clip file")
+    p.add_argument("--motions", required=True, help="a manifest (.yaml), a folder of clips, one clip file, builtin, or a dataset name (ase-sword-shield)")
     p.add_argument("--out", required=True, help="run folder (encoder.pt, metrics.json, report.txt, *.png)")
     p.add_argument("--epochs", type=int, default=None, help="training epochs (default 2000, the paper's)")
     p.add_argument("--character", default="warrior", help="humanoid, warrior, or an MJCF path")
-    p.add_argument("--config", default=None, help="preset name in configs/ (e.g. encoder) or a YAML path")
+    add_config_arguments(p, EncoderConfig, example="network.hidden=[256,256]")
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE", help="config override, e.g. network.hidden=[256,256]")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -47,10 +47,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     compare.add_argument("--out", default=None, help="folder holding one run per method")
     compare.add_argument("--epochs", type=int, default=None)
     compare.add_argument("--character", default="warrior")
-    compare.add_argument("--config", default=None)
+    add_config_arguments(compare, EncoderConfig, example="network.hidden=[256,256]")
     compare.add_argument("--seed", type=int, default=None)
     compare.add_argument("--threads", type=int, default=None)
-    compare.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     compare.add_argument("--retrain", action="store_true", help="train a method again even if OUT/<method>/metrics.json exists")
     compare.add_argument("--json", action="store_true")
     compare.add_argument("--quiet", action="store_true")
@@ -61,7 +60,7 @@ def _config(args: argparse.Namespace, method: str | None) -> EncoderConfig:
     overrides = list(args.overrides) + flag_overrides(args, {"epochs": "train.epochs", "seed": "train.seed", "threads": "train.threads"})
     if method is not None:
         overrides.append(f"train.method={method}")
-    return load_config(EncoderConfig, args.config, overrides)
+    return load_config(EncoderConfig, args.preset, overrides)
 
 
 def run_train(args: argparse.Namespace) -> int:

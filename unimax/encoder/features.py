@@ -17,6 +17,7 @@ import numpy as np
 import torch
 
 from unimax.character.character import Character
+from unimax.encoder.config import FrameFeature
 from unimax.envs.observations import discriminator_observation_from_state, policy_observation
 from unimax.motion.motion_lib import MotionLib, MotionState
 
@@ -33,7 +34,7 @@ def _policy_features(character: Character, state: MotionState) -> Tensor:
 
 
 # name -> per-frame feature of a MotionState-like object; "amp" is what the discriminator sees
-FRAME_FEATURES: dict[str, FrameFeatureFn] = {"amp": _amp_features, "policy": _policy_features}
+FRAME_FEATURES: dict[FrameFeature, FrameFeatureFn] = {"amp": _amp_features, "policy": _policy_features}
 
 
 def frame_features(name: str, character: Character, state: MotionState) -> Tensor:

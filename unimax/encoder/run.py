@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +16,8 @@ from unimax.encoder.diagnostics import distinct_classes
 from unimax.encoder.features import WindowDataset, build_window_dataset
 from unimax.encoder.report import build_metrics, format_report, summary_of
 from unimax.encoder.train import train_encoder
+from unimax.finite_json import dumps_finite
+from unimax.data.sources import resolve_motion_source
 from unimax.motion.motion_lib import MotionLib
 
 METRICS_FILE = "metrics.json"
@@ -24,20 +25,9 @@ REPORT_FILE = "report.txt"
 
 
 def load_windows(motions: str | Path, character: str, cfg: EncoderConfig) -> WindowDataset:
-    lib = MotionLib.from_path(motions, load_character(character))
+    lib = MotionLib.from_path(resolve_motion_source(str(motions)), load_character(character))
     f = cfg.features
     return build_window_dataset(lib, f.name, f.window_frames, f.fps, f.stride_frames)
-
-
-def _finite(obj: Any) -> Any:
-    """JSON has no NaN/inf: write them as null."""
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    return obj
 
 
 def train_and_write(data: WindowDataset, cfg: EncoderConfig, out: str | Path, progress: bool = True) -> dict[str, Any]:
@@ -51,7 +41,7 @@ def train_and_write(data: WindowDataset, cfg: EncoderConfig, out: str | Path, pr
     metrics = build_metrics(data, result, cfg)
     artifact = artifact_from_training(data, cfg, result.method, result.centers, result.model, summary_of(metrics))
     save_encoder_artifact(artifact, out)
-    (out / METRICS_FILE).write_text(json.dumps(_finite(metrics), indent=1))
+    (out / METRICS_FILE).write_text(dumps_finite(metrics, indent=1))
     (out / REPORT_FILE).write_text(format_report(metrics) + "\n")
 
     u, ua = metrics["uniformity"], metrics["uniformity_all"]

@@ -28,6 +28,7 @@ from unimax.encoder import diagnostics as diag
 from unimax.encoder.config import METHODS, EncoderConfig
 from unimax.encoder.features import WindowDataset, window_statistics
 from unimax.encoder.network import WindowEncoder
+from unimax.torch_threads import torch_threads
 
 Tensor = torch.Tensor
 
@@ -166,13 +167,8 @@ def train_encoder(
     tc = cfg.train
     if tc.method not in METHODS:
         raise ValueError(f"train.method must be one of {list(METHODS)}, got {tc.method!r}")
-    previous_threads = torch.get_num_threads()
-    if tc.threads > 0:
-        torch.set_num_threads(tc.threads)
-    try:
+    with torch_threads(tc.threads):
         return _train(data, cfg, progress, on_snapshot)
-    finally:
-        torch.set_num_threads(previous_threads)
 
 
 def _train(data: WindowDataset, cfg: EncoderConfig, progress: bool, on_snapshot: Callable[[dict], None] | None) -> TrainResult:

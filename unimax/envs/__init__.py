@@ -8,25 +8,6 @@
 - :mod:`unimax.envs.history` — the per-environment frame history;
 - :mod:`unimax.envs.gym_adapter` — a Gymnasium ``VectorEnv`` view (needs ``gymnasium``).
 
-The names below are imported lazily, so ``import unimax.envs.observations`` stays light.
+Import from the modules themselves; the package exports nothing, so importing one module
+never loads the others.
 """
-
-from __future__ import annotations
-
-from typing import Any
-
-_EXPORTS = {
-    "CharacterEnv": "unimax.envs.character_env",
-    "make_env": "unimax.envs.character_env",
-    "CharacterEnvConfig": "unimax.envs.config",
-}
-
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    if name in _EXPORTS:
-        import importlib
-
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
-    raise AttributeError(f"module 'unimax.envs' has no attribute {name!r}")

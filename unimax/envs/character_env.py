@@ -26,15 +26,14 @@ simulated current frame; for default starts with copies of the current frame.
 
 from __future__ import annotations
 
-import contextlib
 import functools
-from typing import Any, Iterator
+from typing import Any
 
 import torch
 
 from unimax.character import load_character
 from unimax.character.character import Character
-from unimax.data.fetch import resolve_motion_source
+from unimax.data.sources import resolve_motion_source
 from unimax.envs.config import CharacterEnvConfig
 from unimax.envs.history import FrameHistory
 from unimax.envs.observations import (
@@ -43,26 +42,13 @@ from unimax.envs.observations import (
     policy_observation,
     policy_observation_size,
 )
-from unimax.motion import rotations as rot
+from unimax import rotations as rot
 from unimax.motion.motion_lib import MotionLib, MotionState
 from unimax.sim import BatchedSim, SimFrame, make_sim
 from unimax.sim.backend import check_env_ids
+from unimax.torch_threads import torch_threads
 
 Tensor = torch.Tensor
-
-
-@contextlib.contextmanager
-def torch_threads(n: int) -> Iterator[None]:
-    """Run the block with ``n`` torch intra-op threads (n <= 0: unchanged), then restore."""
-    prev = torch.get_num_threads()
-    if n <= 0 or n == prev:
-        yield
-        return
-    torch.set_num_threads(n)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(prev)
 
 
 class CharacterEnv:
@@ -70,8 +56,8 @@ class CharacterEnv:
 
     Args:
         cfg: the configuration.
-        motion_lib: reference motions (needed unless ``init_mode == "default"``);
-            default: loaded from ``cfg.motion_file``.
+        motion_lib: reference motions; default: ``cfg.motion_file`` by :func:`~unimax.data.sources.resolve_motion_source`
+            ("" = the built-in clips), none for an ``init_mode == "default"`` environment given none.
         character: default: ``load_character(cfg.character)``.
         sim: an existing backend (its ``num_envs`` wins); default: ``make_sim(cfg.backend, ...)``.
     """
@@ -85,12 +71,10 @@ class CharacterEnv:
     ) -> None:
         self.cfg = cfg
         self.character = character if character is not None else load_character(cfg.character)
-        if motion_lib is None and cfg.motion_file:
+        if motion_lib is None and (cfg.motion_file or cfg.init_mode != "default"):  # default-pose starts need none
             motion_lib = MotionLib.from_path(resolve_motion_source(cfg.motion_file), self.character)
         if motion_lib is not None and motion_lib.character is not self.character and motion_lib.character.name != self.character.name:
             raise ValueError(f"motion_lib is for character {motion_lib.character.name!r}, the environment simulates {self.character.name!r}")
-        if cfg.init_mode != "default" and motion_lib is None:
-            raise ValueError(f"init_mode={cfg.init_mode!r} needs reference motions: pass motion_lib or set motion_file")
         self.motion_lib = motion_lib
         self.sim = sim if sim is not None else make_sim(
             cfg.backend, self.character, cfg.num_envs, threads=cfg.threads, sim_hz=cfg.sim_hz, state_limit=cfg.state_limit, mjx_impl=cfg.mjx_impl,
@@ -434,11 +418,3 @@ def _upgrade_env_state(state: dict[str, Any]) -> dict[str, Any]:
         "sim": {**state["sim"], "num_failures": int(state["sim_failures"])},
         "history": {"frames": buf[:, p : p + length]},
     }
-
-
-def make_env(cfg: CharacterEnvConfig | None = None, **kwargs: Any) -> CharacterEnv:
-    """A :class:`CharacterEnv` from a config (default: ``CharacterEnvConfig()``)."""
-    return CharacterEnv(cfg if cfg is not None else CharacterEnvConfig(), **kwargs)
-
-
-__all__ = ["CharacterEnv", "make_env"]

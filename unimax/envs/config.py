@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from unimax.config import ConfigError
+from unimax.sim import Backend
 
 InitMode = Literal["default", "start", "random", "hybrid"]
 
@@ -20,21 +21,23 @@ class CharacterEnvConfig:
     """
 
     character: str = "warrior"  # built-in name or MJCF path
-    motion_file: str = ""  # dataset for reference-state initialization ("" : none; default-pose starts only)
-    backend: Literal["mujoco", "mjx"] = "mujoco"
-    mjx_impl: Literal["jax", "warp"] = "jax"
+    # reference motions (unimax.data.sources: a path, "builtin", a dataset name; "" = the built-in
+    # clips); an environment of default-pose starts only loads none unless named
+    motion_file: str = ""
+    backend: Backend = "mujoco"  # mujoco: mujoco.batch threads on the CPU; mjx: JAX (a GPU for real work)
+    mjx_impl: Literal["jax", "warp"] = "jax"  # mjx backend implementation: jax (XLA) or warp (NVIDIA Warp kernels)
     mjx_match_mujoco: bool = True  # mjx "jax": MuJoCo's box-plane contacts and saturated-servo damping (unimax.sim.mjx_parity)
-    num_envs: int = 1024
+    num_envs: int = 1024  # environments simulated in one batch
     threads: int = 0  # mujoco backend worker threads (0: all CPUs)
     # mujoco backend: one MjData per simulation, so a step reuses the stages computed at the end
     # of the previous one (about 5% less physics time; ~240 MB per 1024 warriors instead of ~8 MB)
     persistent_physics: bool = True
-    sim_hz: float = 120.0
-    control_hz: float = 30.0
+    sim_hz: float = 120.0  # physics steps per second
+    control_hz: float = 30.0  # policy actions per second (sim_hz must be a multiple)
     episode_length: int = 300  # control steps; an episode is truncated after this many
     init_mode: InitMode = "hybrid"  # default pose, clip start, random clip time, or a mix
     hybrid_prob: float = 0.5  # hybrid: probability of a reference-state start
-    early_termination: bool = True
+    early_termination: bool = True  # end an episode when the character falls (termination_rule)
     termination_height: float = 0.15  # m, for bodies other than the contact bodies (feet)
     # ASE ends an episode when a non-foot body touches the ground AND some non-foot body
     # is below the height ("and"); "or" ends it on either.
@@ -48,7 +51,7 @@ class CharacterEnvConfig:
     # torch.compile the observation functions (dynamic shapes): ~2x faster observations for a
     # one-time compile (tens of seconds with a warm inductor cache, minutes cold).
     compile_observations: bool = False
-    seed: int = 0
+    seed: int = 0  # seed of the start sampler (clips, times, hybrid draws)
 
     def __post_init__(self) -> None:
         if self.num_envs < 1:

@@ -25,7 +25,7 @@ import torch
 
 from unimax.character.character import Character
 from unimax.character.kinematics import joint_rotations_from_body_rotations
-from unimax.motion import rotations as rot
+from unimax import rotations as rot
 
 Tensor = torch.Tensor
 

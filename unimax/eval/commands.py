@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from unimax.config import ConfigError, flag_overrides, load_config
+from unimax.config_cli import add_config_arguments
 from unimax.eval.config import PROTOCOLS, EvalConfig
 from unimax.eval.subjects import REFERENCE_SUBJECTS
 
@@ -35,10 +36,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("checkpoints", nargs="+", metavar="CHECKPOINT", help="a trained checkpoint (file or run folder) or a reference policy name; several share one report")
     p.add_argument("--protocol", default="all", help=f"all, or a comma list of {', '.join(PROTOCOLS)}")
     p.add_argument("--out", required=True, help="report folder (e.g. runs/eval_<name>)")
-    p.add_argument("--motions", default=None, help="dataset (folder, manifest or file); default: config 'motions', else the fetched ase_sword_shield")
+    p.add_argument("--motions", default=None, help="dataset: a folder, manifest or file, builtin, or a dataset name (default: config 'motions', ase-sword-shield)")
     p.add_argument("--encoder", default=None, help="Stage-1 encoder artifact (encoder.pt or its run folder)")
-    p.add_argument("--config", default=None, help="YAML preset with EvalConfig keys")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE", help="override a config key, e.g. coverage.num_rollouts=64")
+    add_config_arguments(p, EvalConfig, example="coverage.num_rollouts=64")
     p.add_argument("--quick", action="store_true", help="small protocol sizes for a smoke run (" + ", ".join(QUICK_OVERRIDES) + ")")
     p.add_argument("--sim-threads", type=int, default=None, help="mujoco.batch worker threads (default: config sim_threads)")
     p.add_argument("--seed", type=int, default=None)
@@ -60,7 +60,7 @@ def parse_protocols(text: str) -> list[str]:
 def build_config(args: argparse.Namespace) -> EvalConfig:
     overrides = (list(QUICK_OVERRIDES) if args.quick else []) + list(args.overrides)
     overrides += flag_overrides(args, {"motions": "motions", "encoder": "encoder", "sim_threads": "sim_threads", "seed": "seed"})
-    return load_config(EvalConfig, args.config, overrides)
+    return load_config(EvalConfig, args.preset, overrides)
 
 
 def run_eval(args: argparse.Namespace) -> int:

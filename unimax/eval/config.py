@@ -3,7 +3,7 @@
 Sizes default to the paper's protocol (Section 7.1): 512 embeddings x 600 steps for
 coverage, 256 characters x 500 steps for diversity, 300 steps per combo for
 completeness. On two CPU cores a 512 x 600 warrior rollout takes one to three
-minutes, so tests and quick looks shrink them with ``key=value`` overrides.
+minutes, so tests and quick looks shrink them with ``--set key=value`` overrides.
 """
 
 from __future__ import annotations
@@ -23,16 +23,16 @@ StartMode = Literal["default", "clip_start"]
 class ScoreConfig:
     """The reconstruction score's constants (see :mod:`unimax.eval.reconstruction`) and its computation."""
 
-    k_pose: float = 40.0
-    k_vel: float = 10.0
-    w_pose: float = 0.5
-    w_vel: float = 0.5
-    threshold: float = 0.5
-    histogram_bins: int = 20
+    k_pose: float = 40.0  # pose term: exp(-k_pose · mean squared body-position error, m²)
+    k_vel: float = 10.0  # velocity term: exp(-k_vel · squared root-velocity error, (m/s)²)
+    w_pose: float = 0.5  # weight of the pose term
+    w_vel: float = 0.5  # weight of the velocity term
+    threshold: float = 0.5  # a reference frame is reconstructed when its score exceeds this
+    histogram_bins: int = 20  # bins of the score histograms in the report
     # coverage is recomputed with k_pose, then k_vel, multiplied by each factor (empty: skip)
     sensitivity_factors: list[float] = field(default_factory=lambda: [0.25, 0.5, 2.0, 4.0])
-    query_chunk: int = DEFAULT_QUERY_CHUNK
-    key_chunk: int = DEFAULT_KEY_CHUNK
+    query_chunk: int = DEFAULT_QUERY_CHUNK  # generated frames per scoring block (memory vs speed)
+    key_chunk: int = DEFAULT_KEY_CHUNK  # reference frames per scoring block (memory vs speed)
     threads: int = 0  # scoring worker threads (0: torch's thread count)
 
     def constants(self) -> ScoreConstants:
@@ -46,8 +46,8 @@ class ScoreConfig:
 class CoverageConfig:
     """Paper: 512 embeddings, each rolled out 600+ steps from a default start."""
 
-    num_rollouts: int = 512
-    steps: int = 600
+    num_rollouts: int = 512  # embeddings, one rollout each
+    steps: int = 600  # control steps per rollout
     # "sphere": uniform on the whole hypersphere (the paper's protocol for UniMax);
     # "clip_features": the encoder's features of random 2-s windows (the paper's for CALM)
     sources: list[EmbeddingSource] = field(default_factory=lambda: ["sphere", "clip_features"])
@@ -58,10 +58,10 @@ class CoverageConfig:
 class DiversityConfig:
     """Paper: RunForward and DodgeRight (the ASE file spells it Dodgle_Right), 256 characters, 500 steps, κ = 50."""
 
-    clips: list[str] = field(default_factory=lambda: ["RunForward", "Dodgle_Right"])
-    num_characters: int = 256
-    steps: int = 500
-    kappa: float = 50.0
+    clips: list[str] = field(default_factory=lambda: ["RunForward", "Dodgle_Right"])  # clips whose center u conditions the characters
+    num_characters: int = 256  # characters per clip and condition
+    steps: int = 500  # control steps per rollout
+    kappa: float = 50.0  # vMF concentration of condition (b), z ~ vMF(u, kappa)
     progress_on_center: bool = True  # condition (a) also gets progress-synchronized states, as z = u did in training
 
 
@@ -70,7 +70,7 @@ class CompletenessConfig:
     """Paper: every combo clip, conditioned on u with progress-synchronized states, 300 steps."""
 
     clip_filter: str = "Combo"  # clips whose name contains this
-    steps: int = 300
+    steps: int = 300  # control steps per rollout
     repeats: int = 1  # rollouts per clip (the paper uses 5 embeddings for CALM/C·ASE, u alone for UniMax)
     start: StartMode = "clip_start"  # reference state at t = 0 of the clip, or the default pose
     # a reference frame is covered when it is the best match of some generated frame AND that
@@ -84,43 +84,45 @@ class ControllabilityConfig:
 
     steps: int = 0  # 0: just long enough for every clip's first performance (longest clip, at least one window)
     warmup_steps: int = 0  # frames skipped before the first window
-    window_stride: int = 30
-    start: StartMode = "default"
+    window_stride: int = 30  # frames between the starts of consecutive classified windows
+    start: StartMode = "default"  # default pose, or the clip's first frame
     progress: bool = True  # progress-synchronized states (training adds them wherever z = u)
     # A deterministic policy from one start gives one rollout per clip (e.g. 26 windows for the
     # built-in clips: one fall moves the accuracy by ~25 points). rollouts_per_clip > 1 with
     # sampled_actions draws the policy's own Gaussian actions, as in training, for independent rollouts.
     rollouts_per_clip: int = 1
-    sampled_actions: bool = False
+    sampled_actions: bool = False  # draw Gaussian actions instead of the mean action
 
 
 @dataclass
 class SurvivalConfig:
     """u_i from each clip's first frame for one training episode (10 s): the share of rollouts that never fall."""
 
-    steps: int = 300
-    start: StartMode = "clip_start"
-    progress: bool = True
+    steps: int = 300  # control steps (300: one 10-s training episode)
+    start: StartMode = "clip_start"  # the clip's first frame, or the default pose
+    progress: bool = True  # progress-synchronized states, as in training
     rollouts_per_clip: int = 1  # a deterministic policy from one start makes one distinct rollout per clip
-    sampled_actions: bool = False
+    sampled_actions: bool = False  # draw Gaussian actions instead of the mean action
 
 
 @dataclass
 class UniformityConfig:
     """The paper's Section 7.3 measure on the encoder's centers (1000·n sphere points)."""
 
-    samples_per_center: int = 1000
-    repeats: int = 5
+    samples_per_center: int = 1000  # uniform sphere points per center
+    repeats: int = 5  # independent draws averaged
 
 
 @dataclass
 class EvalConfig:
-    motions: str = ""  # dataset (folder, manifest or file); "" : the default data dir of ase_sword_shield
-    character: str = "warrior"
+    # the reference dataset: a path or a name (unimax.data.sources; "" = the built-in clips); by
+    # default the paper's Sword&Shield set, fetched with `unimax data fetch ase-sword-shield`
+    motions: str = "ase-sword-shield"
+    character: str = "warrior"  # built-in name or MJCF path
     encoder: str = ""  # Stage-1 artifact (encoder.pt or its run folder); a checkpoint may name its own
     embedding_dim: int = 64  # used when there is no encoder (reference policies ignore z)
     sim_threads: int = 0  # mujoco.batch worker threads (0: all CPUs)
-    seed: int = 0
+    seed: int = 0  # seed of every protocol's embeddings, starts and sampled actions
     score: ScoreConfig = field(default_factory=ScoreConfig)
     coverage: CoverageConfig = field(default_factory=CoverageConfig)
     diversity: DiversityConfig = field(default_factory=DiversityConfig)

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import torch
 
-from unimax.motion import rotations as rot
+from unimax import rotations as rot
 
 Tensor = torch.Tensor
 

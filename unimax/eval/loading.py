@@ -16,50 +16,27 @@ import torch
 
 from unimax.character import load_character
 from unimax.eval.config import EvalConfig
+from unimax.learning.checkpoint import read_trainer_checkpoint, trainer_checkpoint_file
 from unimax.eval.rollout import SkillClock
 from unimax.eval.subjects import REFERENCE_SUBJECTS, PolicySubject, SkillSpace, Subject, reference_subject
 
 Tensor = torch.Tensor
-TRAINER_FORMAT = "unimax.trainer/1"
 
 
 def load_motions(cfg: EvalConfig):
-    """The reference dataset on the configured character (``motions`` or the fetched ase_sword_shield)."""
+    """The reference dataset (``motions``, by :func:`~unimax.data.sources.resolve_motion_source`) on the configured character."""
+    from unimax.data.sources import resolve_motion_source
     from unimax.motion.motion_lib import MotionLib
 
-    if cfg.motions:
-        path = Path(cfg.motions).expanduser()
-        if not path.exists():
-            raise FileNotFoundError(f"motions: no dataset at {path}")
-    else:
-        from unimax.data.fetch import ensure_dataset
-
-        path = ensure_dataset("ase-sword-shield", download=False)
-    return MotionLib.from_path(path, load_character(cfg.character))
-
-
-def _checkpoint_file(spec: str) -> Path:
-    path = Path(spec).expanduser()
-    if path.is_dir():
-        path = path / "checkpoint.pt"
-    return path
+    return MotionLib.from_path(resolve_motion_source(cfg.motions), load_character(cfg.character))
 
 
 def read_checkpoint(spec: str) -> dict:
-    from unimax.learning.checkpoint import load_checkpoint
-
-    path = _checkpoint_file(spec)
-    if not path.exists():
-        raise FileNotFoundError(f"{spec!r} is neither a reference policy ({', '.join(REFERENCE_SUBJECTS)}) nor a checkpoint file or run folder (looked for {path})")
-    state = load_checkpoint(path)
-    if not isinstance(state, dict) or state.get("format") != TRAINER_FORMAT:
-        got = state.get("format") if isinstance(state, dict) else type(state).__name__
-        raise ValueError(f"{path}: not a UniMax training checkpoint (format {got!r}, expected {TRAINER_FORMAT!r})")
-    skills = state.get("config", {}).get("skills")
-    if isinstance(skills, dict):
-        skills.setdefault("progress_space", "raw")  # checkpoints from before the option added φ before normalizing
-        state["config"].setdefault("networks", {}).setdefault("latent_scale", "unit")  # from before z was scaled at the input
-    return state
+    """The trainer checkpoint named by ``spec``; the error also names the reference policies."""
+    try:
+        return read_trainer_checkpoint(spec)
+    except FileNotFoundError as e:
+        raise FileNotFoundError(f"{spec!r} is neither a reference policy ({', '.join(REFERENCE_SUBJECTS)}) nor a checkpoint file or run folder ({e})") from None
 
 
 def _resolve_encoder(spec: str, encoder: str) -> str:
@@ -67,7 +44,7 @@ def _resolve_encoder(spec: str, encoder: str) -> str:
     ``unimax pack``), else "" (the run's encoder moved: its centers still come with the checkpoint)."""
     if not encoder:
         return ""
-    for candidate in (Path(encoder), _checkpoint_file(spec).parent / encoder):
+    for candidate in (Path(encoder), trainer_checkpoint_file(spec).parent / encoder):
         if candidate.exists():
             return str(candidate)
     return ""
@@ -148,6 +125,7 @@ def load_subject(spec: str, motion_lib, space: SkillSpace, cfg: EvalConfig) -> S
     desc = f"UniMax checkpoint {spec} ({state.get('samples', 0):,} samples, iteration {state.get('iteration', 0)})"
     subject = PolicySubject(checkpoint_name(spec), policy, motion_lib.character, motion_lib, desc, cfg.sim_threads, cfg.seed)
     subject.trained_samples = int(state.get("samples", 0))
+    subject.checkpoint = str(spec)
     return subject
 
 

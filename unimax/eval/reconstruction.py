@@ -28,7 +28,6 @@ below the scores' resolution (~1e-6).
 
 from __future__ import annotations
 
-import contextlib
 import math
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
@@ -36,6 +35,7 @@ from dataclasses import dataclass, replace
 import torch
 
 from unimax.eval.features import FrameFeatures
+from unimax.torch_threads import torch_threads
 
 Tensor = torch.Tensor
 
@@ -95,23 +95,6 @@ def _check_compatible(a: FrameFeatures, b: FrameFeatures) -> None:
 # vectorized one even with denormals flushed; clamping the exponent there changes a term by
 # at most exp(-80) ~ 2e-35, far below the score's float32 resolution.
 EXP_FLOOR = -80.0
-
-
-@contextlib.contextmanager
-def intra_op_threads(n: int):
-    """Run torch ops single- or n-threaded inside the block, restoring the previous setting.
-
-    The scorer parallelizes over query rows with its own worker threads instead of
-    torch's intra-op pool: each block operation is small (~50 µs), and on a shared,
-    oversubscribed machine a per-operation barrier across threads costs a scheduler
-    time slice each time (measured here: 5-10x slower with 2 intra-op threads).
-    """
-    previous = torch.get_num_threads()
-    torch.set_num_threads(n)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(previous)
 
 
 def _augment(q: Tensor, k: Tensor, scale: float, log_weight: float, key_chunk: int) -> tuple[Tensor, list[Tensor]]:
@@ -196,7 +179,10 @@ def best_match(
     per = -(-nq // workers)
     per = -(-per // query_chunk) * query_chunk  # whole chunks per worker
     ranges = [range(s, min(s + per, nq)) for s in range(0, nq, per)]
-    with intra_op_threads(1), torch.no_grad():
+    # one intra-op thread per worker: each block operation is small (~50 µs), and on a shared,
+    # oversubscribed machine a per-operation barrier across torch's threads costs a scheduler
+    # time slice each time (measured here: 5-10x slower with 2 intra-op threads)
+    with torch_threads(1), torch.no_grad():
         if len(ranges) == 1:
             _scan(terms, best, index, ranges[0], query_chunk, key_chunk)
         else:

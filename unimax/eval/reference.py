@@ -18,7 +18,7 @@ from __future__ import annotations
 import torch
 
 from unimax.eval.rollout import ALL_FIELDS, StartSpec, Trajectory
-from unimax.motion import rotations as rot
+from unimax import rotations as rot
 
 Tensor = torch.Tensor
 

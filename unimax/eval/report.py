@@ -22,6 +22,7 @@ from unimax.eval.diversity import run_diversity
 from unimax.eval.subjects import SkillSpace, Subject
 from unimax.eval.survival import run_survival
 from unimax.eval.uniformity import run_uniformity
+from unimax.finite_json import dumps_finite
 
 SOURCE_TITLES = {"sphere": "embeddings uniform on the sphere", "clip_features": "embeddings = encoded clip windows"}
 
@@ -58,6 +59,8 @@ def evaluate(
         m: dict[str, Any] = {"description": subject.description}
         if getattr(subject, "trained_samples", None) is not None:
             m["trained_samples"] = subject.trained_samples
+        if getattr(subject, "checkpoint", None) is not None:
+            m["checkpoint"] = subject.checkpoint  # `unimax compare` reads the run's budget from it
         t0 = time.perf_counter()
         if "coverage" in protocols:
             res = run_coverage(subject, motion_lib, space, cfg.coverage, cfg.score, cfg.seed, log, out if cfg.coverage.save_generated else None)
@@ -315,21 +318,10 @@ def format_report(metrics: dict) -> str:
     return "\n".join(lines)
 
 
-def _finite(obj: Any) -> Any:
-    """JSON cannot hold NaN/inf: write them as null."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    return obj
-
-
 def write_report(metrics: dict, out: Path) -> tuple[Path, Path]:
     out.mkdir(parents=True, exist_ok=True)
     mpath = out / "metrics.json"
-    atomic_write_text(mpath, json.dumps(_finite(metrics), indent=1))
+    atomic_write_text(mpath, dumps_finite(metrics, indent=1))
     rpath = out / "report.md"
     atomic_write_text(rpath, format_report(metrics))
     return rpath, mpath

@@ -119,7 +119,7 @@ class SkillSpace:
 
     dim: int
     centers: Tensor | None = None
-    artifact: object | None = None  # unimax.encoder.EncoderArtifact
+    artifact: object | None = None  # unimax.encoder.artifact.EncoderArtifact
 
     @staticmethod
     def from_artifact(artifact) -> "SkillSpace":

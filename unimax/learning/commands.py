@@ -5,17 +5,17 @@ from __future__ import annotations
 import argparse
 
 from unimax.config import load_config
+from unimax.config_cli import add_config_arguments
 from unimax.learning.unimax_config import UniMaxConfig
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train the low-level UniMax controller (stage 2)")
-    p.add_argument("--preset", default="cpu-small", help="a preset in configs/ or a YAML path (cpu-small, paper)")
+    add_config_arguments(p, UniMaxConfig, default_preset="cpu-small", example="env.num_envs=128 --set out=runs/x")
     p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt exactly (logs after it are cut back)")
     p.add_argument("--overwrite", action="store_true", help="delete the run already in OUT and start clean (without it, an OUT that holds a run is refused)")
     p.add_argument("--max-iterations", type=int, default=None, help="stop after this many iterations (checkpointed)")
     p.add_argument("--quiet", action="store_true")
-    p.add_argument("overrides", nargs="*", help="key=value overrides, e.g. env.num_envs=128 out=runs/x")
     p.set_defaults(func=run_train)
 
 

@@ -174,9 +174,9 @@ def squared_weight_sum(weights: Sequence[torch.Tensor]) -> torch.Tensor:
 
 @dataclass
 class DiscriminatorLossConfig:
-    grad_penalty: float = 5.0
-    logit_reg: float = 0.01
-    weight_decay: float = 1e-4
+    grad_penalty: float = 5.0  # weight of the gradient penalty on positive samples
+    logit_reg: float = 0.01  # weight of the squared logit-layer weights
+    weight_decay: float = 1e-4  # weight of the squared weights of all layers
     # "paper": Eq. 1, one expectation per sample kind, summed.
     # "calm": 0.5 · (BCE(positives) + BCE(all negatives pooled)), as in CALM's code.
     reduction: Literal["paper", "calm"] = "paper"

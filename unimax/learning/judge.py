@@ -23,6 +23,7 @@ from pathlib import Path
 import torch
 
 from unimax.config import _build
+from unimax.learning.checkpoint import read_trainer_checkpoint
 from unimax.learning.unimax_config import UniMaxConfig
 
 INITIAL = "init"  # the policy the run started from (rebuilt from its seed)
@@ -34,17 +35,16 @@ def judge_policies(run: str | Path, policies: list[str], iterations: int = 4, de
     ``deterministic`` acts with each policy's mean action (its std set to e^-20), which
     compares what the policies learned apart from how much exploration noise they carry.
     """
-    from unimax.eval.loading import read_checkpoint
     from unimax.learning.unimax_trainer import UniMaxTrainer
 
-    final = read_checkpoint(str(run))
+    final = read_trainer_checkpoint(str(run))
     cfg = _build(UniMaxConfig, final["config"], "", str(run))
     cfg = dataclasses.replace(cfg, out=str(Path(run) / "judge"))
     rows = []
     for spec in policies:
         trainer = UniMaxTrainer(cfg, quiet=quiet)  # same seed: same environments, starts and skills for every policy
         if spec != INITIAL:
-            state = read_checkpoint(spec)
+            state = read_trainer_checkpoint(spec)
             if state.get("dataset_hash") != final["dataset_hash"]:
                 raise ValueError(f"{spec} was trained on another dataset than {run}")
             space, run_space = state["config"]["skills"]["progress_space"], final["config"]["skills"]["progress_space"]

@@ -13,10 +13,8 @@ import argparse
 from pathlib import Path
 
 from unimax.atomic import atomic_write_bytes
-from unimax.learning.checkpoint import load_checkpoint, save_checkpoint
+from unimax.learning.checkpoint import TRAINER_IDENTITY_KEYS, read_trainer_checkpoint, save_checkpoint, trainer_checkpoint_file
 
-TRAINER_FORMAT = "unimax.trainer/1"
-IDENTITY_KEYS = ("format", "config", "samples", "iteration", "centers", "clip_names", "dataset_hash", "character", "wall_s")
 
 
 def pack_model(run: str | Path, out: str | Path) -> Path:
@@ -24,17 +22,15 @@ def pack_model(run: str | Path, out: str | Path) -> Path:
     from unimax.encoder.artifact import _artifact_path
 
     run = Path(run)
-    file = run / "checkpoint.pt" if run.is_dir() else run
-    state = load_checkpoint(file)
-    if state.get("format") != TRAINER_FORMAT:
-        raise ValueError(f"{file}: not a UniMax training checkpoint (format {state.get('format')!r})")
+    file = trainer_checkpoint_file(run)
+    state = read_trainer_checkpoint(file)
     encoder = _artifact_path(state["config"].get("encoder", ""))
     if not encoder.is_file():
         raise FileNotFoundError(f"{file}: its encoder {state['config'].get('encoder')!r} is not there ({encoder}); the model folder needs it")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(out / "encoder.pt", encoder.read_bytes())
-    model = {k: state[k] for k in IDENTITY_KEYS if k in state}
+    model = {k: state[k] for k in TRAINER_IDENTITY_KEYS if k in state}
     model["config"] = {**state["config"], "encoder": "encoder.pt", "out": ""}
     model["snapshot"] = True
     model["ppo"] = {"policy": state["ppo"]["policy"]}

@@ -288,21 +288,21 @@ class RolloutBuffer:
 class PPOConfig:
     """PPO hyperparameters. Defaults follow CleanRL's MuJoCo PPO except where noted."""
 
-    learning_rate: float = 3e-4
-    lr_schedule: LRSchedule = "constant"
-    gamma: float = 0.99
-    lam: float = 0.95
-    num_epochs: int = 10
-    num_mini_batches: int = 32
-    clip: float = 0.2
+    learning_rate: float = 3e-4  # Adam learning rate of the policy and value function
+    lr_schedule: LRSchedule = "constant"  # constant, or linear decay to 0 over total_samples
+    gamma: float = 0.99  # discount factor
+    lam: float = 0.95  # GAE lambda
+    num_epochs: int = 10  # passes over each rollout per iteration
+    num_mini_batches: int = 32  # mini-batches per epoch
+    clip: float = 0.2  # surrogate-objective clip range epsilon
     value_clip: float | None = 0.2  # None: unclipped value loss (CALM: clip_value False)
     value_coef: float = 0.25  # on the plain MSE; CleanRL's 0.5 · ½ · MSE
-    entropy_coef: float = 0.0
+    entropy_coef: float = 0.0  # weight of the entropy bonus
     bound_coef: float = 0.0  # CALM: 10
-    action_bound: float = 1.0
+    action_bound: float = 1.0  # |mean action| beyond which bound_coef penalizes
     max_grad_norm: float | None = 0.5  # None: no clipping (CALM: truncate_grads False)
-    normalize_advantages: bool = True
-    adam_eps: float = 1e-5
+    normalize_advantages: bool = True  # zero-mean, unit-std advantages per mini-batch
+    adam_eps: float = 1e-5  # Adam epsilon
     target_kl: float | None = None  # stop the mini-epochs early above this KL
 
 

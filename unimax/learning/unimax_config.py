@@ -1,24 +1,25 @@
-"""Configuration of a UniMax low-level training run (stage 2), loaded from ``configs/*.yaml``."""
+"""Configuration of a UniMax low-level training run (stage 2), loaded from a preset (``unimax/presets/*.yaml``)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 from unimax.config import ConfigError
 from unimax.envs.config import CharacterEnvConfig
 from unimax.learning.discriminator import DiscriminatorLossConfig
-from unimax.learning.networks import ActorCritic, LatentScale, latent_scale_for
+from unimax.learning.networks import Activation, ActorCritic, LatentScale, latent_scale_for
 from unimax.learning.ppo import PPOConfig
 
 
 @dataclass
 class NetworkConfig:
-    actor_hidden: list[int] = field(default_factory=lambda: [1024, 1024, 512])
-    critic_hidden: list[int] = field(default_factory=lambda: [1024, 1024, 512])
-    disc_hidden: list[int] = field(default_factory=lambda: [1024, 1024, 512])
-    activation: str = "relu"
+    actor_hidden: list[int] = field(default_factory=lambda: [1024, 1024, 512])  # policy MLP hidden sizes
+    critic_hidden: list[int] = field(default_factory=lambda: [1024, 1024, 512])  # value-function MLP hidden sizes
+    disc_hidden: list[int] = field(default_factory=lambda: [1024, 1024, 512])  # discriminator MLP hidden sizes
+    activation: Activation = "relu"  # hidden-layer nonlinearity of all three networks
     log_std: float = -2.9  # CALM: fixed exploration noise
-    learn_log_std: bool = False
+    learn_log_std: bool = False  # train the exploration noise (CALM: fixed)
     normalize_values: bool = True  # rl_games/CALM normalize_value: style returns change scale as D learns
     # z at the policy's, value function's and discriminator's input: "sqrt_dim" = √d·z, whose
     # components have unit variance like the normalized observations; "unit" = the raw unit
@@ -40,39 +41,39 @@ class SkillConfig:
     """How an environment is told which skill to perform (paper Sec. 6.2–6.3)."""
 
     center_prob: float = 0.5  # p: condition on the cluster center u (else z ~ vMF(u, kappa))
-    kappa: float = 50.0
+    kappa: float = 50.0  # vMF concentration around u for the non-center environments
     progress_encoding: bool = True  # interval motion-progress encoding for center-conditioned envs
     stage_length: float = 0.5  # l, seconds per motion stage
     # where φ is added: "normalized" = normalize(s) + φ (default); "raw" = normalize(s + φ), the
     # literal s̃ = s + φ before the running normalizer, whose statistics φ then dominates on about
     # 40% of the policy's and half of the discriminator's inputs (issue 5's note)
-    progress_space: str = "normalized"
+    progress_space: Literal["normalized", "raw"] = "normalized"
 
 
 @dataclass
 class DiscriminatorTrainConfig:
     loss: DiscriminatorLossConfig = field(default_factory=DiscriminatorLossConfig)
-    learning_rate: float = 2e-5
+    learning_rate: float = 2e-5  # Adam learning rate of the discriminator
     batch_size: int = 4096  # positives per mini-batch (mismatches and policy samples alike)
     mini_batches: int = 4  # discriminator steps per iteration
-    replay_capacity: int = 200_000
-    replay_keep_prob: float = 0.01
-    reward_scale: float = 2.0
+    replay_capacity: int = 200_000  # policy transitions kept as extra negatives
+    replay_keep_prob: float = 0.01  # once the buffer is full, the chance that a new policy transition is kept (CALM: 0.01)
+    reward_scale: float = 2.0  # style reward = reward_scale · -log(1 - D)
 
 
 @dataclass
 class UniMaxConfig:
     motions: str = ""  # dataset (manifest, folder or file); "" = the built-in clips
     encoder: str = ""  # stage-1 artifact (folder with encoder.pt, or the file)
-    out: str = "runs/unimax"
-    total_samples: int = 100_000_000
+    out: str = "runs/unimax"  # run folder: checkpoint.pt, config.yaml, logs, snapshots
+    total_samples: int = 100_000_000  # stop after this many environment steps (all environments together)
     horizon: int = 32  # control steps per environment and iteration
-    seed: int = 0
+    seed: int = 0  # torch, numpy and environment seed (rank r of a data-parallel run adds 1000·r)
     torch_threads: int = 0  # 0: leave torch's default
     checkpoint_every: int = 50  # iterations
     snapshot_every: int = 0  # iterations between policy-only snapshots in OUT/snapshots (0: none), for `unimax judge`
     time_limit_minutes: float = 0.0  # stop (with a checkpoint) after this much wall-clock time; 0: no limit
-    log_every: int = 1
+    log_every: int = 1  # iterations between progress lines and scalars.csv rows
     env: CharacterEnvConfig = field(default_factory=CharacterEnvConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     networks: NetworkConfig = field(default_factory=NetworkConfig)
@@ -80,8 +81,6 @@ class UniMaxConfig:
     disc: DiscriminatorTrainConfig = field(default_factory=DiscriminatorTrainConfig)
 
     def __post_init__(self) -> None:
-        if self.skills.progress_space not in ("normalized", "raw"):
-            raise ConfigError(f"skills.progress_space must be 'normalized' or 'raw', got {self.skills.progress_space!r}")
         if not 0.0 <= self.skills.center_prob <= 1.0:
             raise ConfigError(f"skills.center_prob must be in [0, 1], got {self.skills.center_prob}")
         if self.horizon < 1 or self.total_samples < 1:

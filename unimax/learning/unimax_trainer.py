@@ -13,7 +13,6 @@ One iteration:
 from __future__ import annotations
 
 import dataclasses
-import random
 import time
 from pathlib import Path
 from typing import Any
@@ -27,7 +26,7 @@ from unimax.character import load_character
 from unimax.encoder.artifact import load_encoder_artifact
 from unimax.envs.character_env import CharacterEnv
 from unimax.learning import distributed as dist_utils
-from unimax.learning.checkpoint import load_checkpoint, restore_rng_state, rng_state, save_checkpoint
+from unimax.learning.checkpoint import read_trainer_checkpoint, restore_rng_state, rng_state, save_checkpoint, seed_everything, trainer_identity
 from unimax.learning.discriminator import ConditionalDiscriminator, PolicySampleReplay, discriminator_loss, style_reward
 from unimax.learning.networks import latent_scale_for
 from unimax.learning.ppo import PPO, RolloutBuffer
@@ -35,14 +34,11 @@ from unimax.learning.run_folder import CHECKPOINT_FILE, OpenMode, RunFolderError
 from unimax.learning.run_log import RunLog
 from unimax.learning.skills import DemoSampler, SkillSampler
 from unimax.learning.unimax_config import UniMaxConfig, build_policy
-from unimax.motion.builtin_clips import MANIFEST_PATH as BUILTIN_MANIFEST, builtin_manifest  # noqa: F401 (tests import the path)
+from unimax.data.sources import resolve_motion_source
+from unimax.motion.builtin_clips import MANIFEST_PATH as BUILTIN_MANIFEST  # noqa: F401 (tests import the path)
 from unimax.motion.motion_lib import MotionLib
 
 Tensor = torch.Tensor
-
-
-def resolve_motions(path: str) -> Path:
-    return Path(path) if path else builtin_manifest()
 
 
 class EpisodeStats:
@@ -90,13 +86,10 @@ class UniMaxTrainer:
         cfg = dataclasses.replace(cfg, seed=cfg.seed + 1000 * self.rank)  # each process its own rollouts
         if cfg.torch_threads > 0:
             torch.set_num_threads(cfg.torch_threads)
-        torch.manual_seed(cfg.seed)
-        np.random.seed(cfg.seed)
-        random.seed(cfg.seed)
-        self.generator = torch.Generator().manual_seed(cfg.seed)
+        self.generator = seed_everything(cfg.seed)
 
         character = load_character(cfg.env.character)
-        self.motion_path = resolve_motions(cfg.motions)
+        self.motion_path = resolve_motion_source(cfg.motions)
         self.lib = MotionLib.from_path(self.motion_path, character)
         if not cfg.encoder:
             raise ValueError("encoder: give the stage-1 artifact (unimax encoder train --out DIR, then encoder=DIR)")
@@ -278,16 +271,15 @@ class UniMaxTrainer:
     # ------------------------------------------------------------------ checkpoints
     def _run_identity(self) -> dict[str, Any]:
         """What every checkpoint and snapshot of this run carries: format, config, progress, skills, dataset."""
-        return {
-            "format": "unimax.trainer/1",
-            "config": dataclasses.asdict(self.cfg),
-            "samples": self.samples,
-            "iteration": self.iteration,
-            "centers": self.artifact.centers.clone(),
-            "clip_names": list(self.lib.clip_names),
-            "dataset_hash": self.lib.dataset_hash(),
-            "character": self.character.name,
-        }
+        return trainer_identity(
+            dataclasses.asdict(self.cfg),
+            samples=self.samples,
+            iteration=self.iteration,
+            centers=self.artifact.centers,
+            clip_names=self.lib.clip_names,
+            dataset_hash=self.lib.dataset_hash(),
+            character=self.character.name,
+        )
 
     def state_dict(self) -> dict[str, Any]:
         return {
@@ -305,9 +297,11 @@ class UniMaxTrainer:
             "rng": rng_state({"trainer": self.generator, "env": self.env.generator}),
         }
 
-    def load_state_dict(self, state: dict[str, Any]) -> None:
+    def load_state_dict(self, state: dict[str, Any], source: str = "checkpoint") -> None:
+        """Continue from ``state`` (read from ``source``, which errors name)."""
         if state.get("dataset_hash") != self.lib.dataset_hash():
-            raise ValueError("checkpoint was trained on another dataset than the configured motions")
+            raise ValueError(f"{source} was trained on another dataset than the configured motions")
+        check_resumable(state, dataclasses.asdict(self.cfg), tuple(self.artifact.centers.shape), source)
         self.samples, self.iteration, self.sim_failures = int(state["samples"]), int(state["iteration"]), int(state["sim_failures"])
         self.wall_s = float(state.get("wall_s", 0.0))
         self.ppo.load_state_dict(state["ppo"])
@@ -375,22 +369,52 @@ class UniMaxTrainer:
         return last
 
     def _plot(self) -> None:
-        from unimax.viz.curves import plot_training_curves
+        from unimax.learning.curves import plot_training_curves
 
         if self.rank == 0 and (self.out / "scalars.csv").exists():
             plot_training_curves(self.out)
 
 
-def config_changes(old: dict[str, Any], new: dict[str, Any], prefix: str = "") -> list[str]:
-    """``key: old -> new`` for every setting that differs between two nested config dicts."""
-    lines = []
+# Settings that shape the networks, the replay samples or the observations a checkpoint's
+# state was made for: its weights continue only under the same ones (a section name covers
+# every key in it). Everything else (learning rates, schedules, budgets) may change on resume.
+FIXED_ON_RESUME = ("networks", "env.character", "env.disc_history", "skills.progress_space")
+
+
+def config_differences(old: dict[str, Any], new: dict[str, Any], prefix: str = "") -> list[tuple[str, Any, Any]]:
+    """``(dotted key, old, new)`` for every setting that differs between two nested config dicts."""
+    out = []
     for key in sorted(set(old) | set(new)):
         a, b = old.get(key, "<absent>"), new.get(key, "<absent>")
         if isinstance(a, dict) and isinstance(b, dict):
-            lines += config_changes(a, b, f"{prefix}{key}.")
+            out += config_differences(a, b, f"{prefix}{key}.")
         elif a != b:
-            lines.append(f"{prefix}{key}: {a!r} -> {b!r}")
-    return lines
+            out.append((f"{prefix}{key}", a, b))
+    return out
+
+
+def config_changes(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
+    """``key: old -> new`` for every setting that differs between two nested config dicts."""
+    return [f"{key}: {a!r} -> {b!r}" for key, a, b in config_differences(old, new)]
+
+
+def check_resumable(state: dict[str, Any], config: dict[str, Any], centers_shape: tuple[int, ...], source: str) -> None:
+    """Refuse, naming every differing key, a resume whose state would not fit this config's networks.
+
+    Without it torch reports a size mismatch of ``actor.0.weight``, which names no setting."""
+    fixed = [
+        f"{key}: checkpoint {a!r}, config {b!r}"
+        for key, a, b in config_differences(state.get("config", {}), config)
+        if any(key == f or key.startswith(f + ".") for f in FIXED_ON_RESUME)
+    ]
+    saved = tuple(state["centers"].shape) if "centers" in state else centers_shape
+    if saved != centers_shape:
+        fixed.append(f"encoder: checkpoint skill centers {list(saved)}, this encoder's {list(centers_shape)}")
+    if fixed:
+        raise RunFolderError(
+            f"{source}: cannot resume with other network settings than the checkpoint's: {'; '.join(fixed)} "
+            "(set them back to resume, or start a new run with --overwrite or another out=)"
+        )
 
 
 def train_from_config(
@@ -408,8 +432,9 @@ def train_from_config(
     dist_utils.barrier()
     trainer = UniMaxTrainer(cfg, quiet=quiet)
     if resume:
-        state = load_checkpoint(trainer.checkpoint_path())
-        trainer.load_state_dict(state)
+        path = trainer.checkpoint_path()
+        state = read_trainer_checkpoint(path)  # options newer than the checkpoint get the values it trained with
+        trainer.load_state_dict(state, source=str(path))
         removed = cut_logs_to(trainer.log_dir(), trainer.samples, trainer.iteration)
         note = f"resumed from iteration {trainer.iteration} (samples {trainer.samples})"
         if removed:

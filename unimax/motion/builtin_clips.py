@@ -28,7 +28,7 @@ import torch
 from unimax.character import load_character
 from unimax.character.character import Character, geom_lowest_z
 from unimax.character.kinematics import local_rotations_from_dofs
-from unimax.motion import rotations as rot
+from unimax import rotations as rot
 from unimax.motion.check import qpos_trajectory
 from unimax.motion.clip import MotionClip
 from unimax.motion.motion_lib import angular_velocity, continuous_quats, linear_velocity
@@ -110,26 +110,62 @@ def _legs(side: str, hip_y: float, knee: float, ankle_y: float, hip_x: float | N
     return p
 
 
-def _step_pose(lift: str, shift: float) -> Pose:
-    """One leg lifted high, the pelvis shifted over the other (``shift`` degrees of hip roll)."""
-    # rolling both hips by the same angle moves the pelvis sideways; the ankles undo it for the feet
-    pose: Pose = {
+def _weight_over(side: str, roll: float) -> Pose:
+    """The pelvis shifted sideways over the ``side`` foot by ``roll`` degrees of hip roll.
+
+    Rolling both hips by the same angle moves the pelvis sideways; the ankles roll back so the
+    soles stay flat. A foot can leave the floor only once the centre of mass is over the
+    other one (``unimax.motion.balance``): the shift comes first, then the lift.
+    """
+    shift = -roll if side == "left" else roll
+    other = "left" if side == "right" else "right"
+    pose = {
         "right_hip_x": GUARD["right_hip_x"] + shift,
         "left_hip_x": GUARD["left_hip_x"] + shift,
         "right_ankle_x": GUARD["right_ankle_x"] - shift,
         "left_ankle_x": GUARD["left_ankle_x"] - shift,
     }
-    pose.update(_legs(lift, -50.0, 75.0, 0.0))
-    arm_swing = 10.0 if lift == "right" else -10.0  # the arm opposite the lifted leg swings forward
+    # the roll lengthens the stance leg's vertical extent; bend its knee and straighten the
+    # other's (hips and ankles take half each, so the soles stay flat) until both soles are level
+    bend = LEVEL_KNEE_PER_ROLL * roll
+    for leg, knee in ((side, bend), (other, -bend)):
+        pose[f"{leg}_knee"] = GUARD[f"{leg}_knee"] + knee
+        pose[f"{leg}_hip_y"] = GUARD[f"{leg}_hip_y"] - knee / 2
+        pose[f"{leg}_ankle_y"] = GUARD[f"{leg}_ankle_y"] - knee / 2
+    return pose
+
+
+#: Hip roll (degrees) that puts the centre of mass over one foot of the guard stance.
+STANCE_SHIFT = 10.0
+#: Knee bend per degree of weight-shift roll that keeps both soles level (found numerically on
+#: the warrior: 5.75 at 8 deg, 7.25 at 10, 8.75 at 12; tests/test_builtin_clips.py checks it).
+LEVEL_KNEE_PER_ROLL = 0.725
+
+
+def _lifted(leg: str) -> Pose:
+    """Weight over the other foot, ``leg`` lifted high (knee up), the opposite arm forward."""
+    stance = "left" if leg == "right" else "right"
+    pose = {**_weight_over(stance, STANCE_SHIFT), **_legs(leg, -50.0, 75.0, 0.0)}  # the lifted leg's pitch replaces the levelling
+    arm_swing = 10.0 if leg == "right" else -10.0  # the arm opposite the lifted leg swings forward
     pose["right_shoulder_y"] = GUARD["right_shoulder_y"] + arm_swing
     pose["left_shoulder_y"] = GUARD["left_shoulder_y"] - arm_swing
     pose["abdomen_z"] = -0.5 * arm_swing
     return pose
 
 
-# Front/back leg of the strike's lunge: equal vertical leg extent (0.775 m), so both feet stand.
-_LUNGE = {**_legs("right", -30.0, 30.0, 0.0), **_legs("left", 10.0, 18.6, -28.6)}
-_RIGHT_SWING = _legs("right", -40.0, 55.0, 0.0)
+def _march_keys(start: float, leg: str) -> tuple[Key, ...]:
+    """One step on the spot in 1.2 s: shift the weight, lift, hold, put down (weight still over)."""
+    stance = "left" if leg == "right" else "right"
+    return (
+        Key(start + 0.4, _weight_over(stance, STANCE_SHIFT)),
+        Key(start + 0.75, _lifted(leg)),
+        Key(start + 0.9, _lifted(leg)),
+        Key(start + 1.2, _weight_over(stance, STANCE_SHIFT)),
+    )
+
+
+# The strike's stance: knees bent a little deeper than the guard, feet planted throughout.
+_STRIKE_LEGS = {**_legs("right", -20.0, 35.0, -15.0), **_legs("left", -20.0, 35.0, -15.0)}
 
 _ARM = ("right_shoulder_x", "right_shoulder_y", "right_shoulder_z", "right_elbow", "right_hand_x", "right_hand_y", "right_hand_z")
 
@@ -218,17 +254,17 @@ CLIPS: tuple[ClipSpec, ...] = (
     ),
     ClipSpec(
         name="arm_strike",
-        description="step in with the right foot, wind up and slash the sword down across, step back",
+        description="wind up and slash the sword down across the body, feet planted, and back to guard",
         duration=2.5,
         keys=(
             Key(0.0),
-            Key(0.4, {**_RIGHT_SWING, **_RAISE, "abdomen_z": -20.0, "neck_z": 15.0}),
-            Key(0.75, {**_LUNGE, **_WINDUP, "abdomen_z": -30.0, "abdomen_y": -5.0, "neck_z": 20.0}),
-            Key(0.95, {**_LUNGE, **_SWING, "abdomen_z": 0.0, "abdomen_y": 10.0, "neck_y": -10.0}),
+            Key(0.4, {**_RAISE, "abdomen_z": -20.0, "neck_z": 15.0}),
+            Key(0.75, {**_STRIKE_LEGS, **_WINDUP, "abdomen_z": -30.0, "abdomen_y": -5.0, "neck_z": 20.0}),
+            Key(0.95, {**_STRIKE_LEGS, **_SWING, "abdomen_z": 0.0, "abdomen_y": 10.0, "neck_y": -10.0}),
             Key(
                 1.15,
                 {
-                    **_LUNGE,
+                    **_STRIKE_LEGS,
                     **_FOLLOW,
                     "abdomen_x": 5.0,
                     "abdomen_y": 25.0,
@@ -239,19 +275,16 @@ CLIPS: tuple[ClipSpec, ...] = (
                     "left_elbow": -110.0,
                 },
             ),
-            Key(1.5, {**_LUNGE, "abdomen_z": 15.0, "abdomen_y": 15.0, "neck_y": -15.0, "neck_z": -10.0}),
-            Key(1.95, {**_RIGHT_SWING, "abdomen_z": 5.0}),
+            Key(1.5, {**_STRIKE_LEGS, "abdomen_z": 15.0, "abdomen_y": 15.0, "neck_y": -15.0, "neck_z": -10.0}),
+            Key(1.95, {"abdomen_z": 5.0}),
             Key(2.5),
         ),
     ),
     ClipSpec(
         name="step_in_place",
-        description="marching on the spot: alternating high knee lifts with a weight shift and arm swing",
+        description="marching on the spot: shift the weight over one foot, lift the other knee high, put it down; then the other side",
         duration=3.0,
-        keys=tuple(
-            Key(0.375 * i, {} if i % 2 == 0 else _step_pose("right" if i % 4 == 1 else "left", -5.0 if i % 4 == 1 else 5.0))
-            for i in range(9)
-        ),
+        keys=(Key(0.0), *_march_keys(0.0, "right"), *_march_keys(1.2, "left"), Key(3.0)),
     ),
     ClipSpec(
         name="thrust",

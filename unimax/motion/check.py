@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from unimax.character.character import Character
-from unimax.motion import rotations as rot
+from unimax import rotations as rot
 from unimax.motion.clip import MotionClip
 from unimax.motion.motion_lib import convert_clip
 

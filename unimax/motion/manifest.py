@@ -6,12 +6,16 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+import yaml
+
+from unimax.atomic import atomic_write_text
 from unimax.config import read_yaml_file
 from unimax.motion.clip import MotionClip, MotionFormatError
+from unimax.motion.deepmimic_io import load_deepmimic_motion, looks_like_deepmimic_motion
 from unimax.motion.npz_io import load_npz_motion
 from unimax.motion.poselib_io import load_poselib_motion
 
-MOTION_SUFFIXES = (".npy", ".npz")
+MOTION_SUFFIXES = (".npy", ".npz", ".txt")  # .txt: DeepMimic's JSON motions
 
 
 @dataclass(frozen=True)
@@ -33,6 +37,8 @@ def load_motion_file(path: str | Path) -> MotionClip:
         return load_poselib_motion(path)
     if path.suffix == ".npz":
         return load_npz_motion(path)
+    if path.suffix == ".txt":
+        return load_deepmimic_motion(path)
     raise MotionFormatError(f"{path}: unknown motion file type '{path.suffix}' (expected one of {MOTION_SUFFIXES})")
 
 
@@ -61,6 +67,17 @@ def read_manifest(path: str | Path) -> list[ManifestEntry]:
     return entries
 
 
+def write_manifest(files: list[Path], out: str | Path, comment: str, relative: bool = False) -> Path:
+    """Write a manifest of ``files`` (equal weights) atomically: by absolute path, or with
+    ``relative`` by paths from the manifest's folder (a dataset's own manifest moves with it)."""
+    out = Path(out)
+    base = out.parent.resolve()
+    rows = [{"file": str(Path(f).resolve().relative_to(base) if relative else Path(f).resolve()), "weight": 1.0} for f in files]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out, f"# {comment}\n" + yaml.safe_dump({"motions": rows}, sort_keys=False))
+    return out
+
+
 def resolve_dataset(path: str | Path) -> list[ManifestEntry]:
     """A manifest, a folder of clips (equal weights; its single manifest if it has one), or one file."""
     path = Path(path)
@@ -70,7 +87,7 @@ def resolve_dataset(path: str | Path) -> list[ManifestEntry]:
         manifests = sorted(path.glob("*.yaml")) + sorted(path.glob("*.yml"))
         if len(manifests) == 1:
             return read_manifest(manifests[0])
-        files = sorted(p for p in path.iterdir() if p.suffix in MOTION_SUFFIXES)
+        files = sorted(p for p in path.iterdir() if p.suffix in MOTION_SUFFIXES and (p.suffix != ".txt" or looks_like_deepmimic_motion(p)))
         if not files:
             raise FileNotFoundError(f"{path}: folder holds no {MOTION_SUFFIXES} motion files")
         return [ManifestEntry(p, 1.0) for p in files]

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import warnings
 from dataclasses import dataclass, fields
 from pathlib import Path
 
@@ -24,13 +25,17 @@ import torch
 
 from unimax.character.character import Character
 from unimax.character.kinematics import dof_trajectory_from_local_rotations, forward_kinematics
-from unimax.motion import rotations as rot
+from unimax import rotations as rot
 from unimax.motion.clip import MotionClip, MotionFormatError
 from unimax.motion.manifest import load_dataset
 
 Tensor = torch.Tensor
 
 VELOCITY_SMOOTHING_SIGMA = 2.0  # frames; poselib's value
+
+
+class DroppedBodiesWarning(UserWarning):
+    """Clips of a dataset carry bodies the character lacks; they are ignored (e.g. Sword&Shield on the humanoid)."""
 
 
 @dataclass
@@ -94,6 +99,28 @@ class _ClipFrames:
     body_rot: np.ndarray
 
 
+def dropped_bodies(clip: MotionClip, character: Character) -> list[str]:
+    """Bodies of the clip's skeleton that the character lacks: :func:`convert_clip` ignores them."""
+    kept = set(character.body_names)
+    return [n for n in clip.node_names if n not in kept]
+
+
+def warn_dropped_bodies(clips: list[MotionClip], character: Character) -> None:
+    """One warning per dataset naming the ignored bodies (Sword&Shield on the humanoid loses sword and shield)."""
+    dropping = [(c, dropped_bodies(c, character)) for c in clips]
+    dropping = [(c, d) for c, d in dropping if d]
+    if not dropping:
+        return
+    names = list(dict.fromkeys(n for _, d in dropping for n in d))
+    first = dropping[0][0]
+    warnings.warn(
+        f"{len(dropping)} clip(s) (e.g. {first.source or first.name}) have bodies {names} that character "
+        f"'{character.name}' lacks: their motion is ignored; use a character that has them to keep it",
+        DroppedBodiesWarning,
+        stacklevel=3,
+    )
+
+
 def convert_clip(clip: MotionClip, character: Character) -> _ClipFrames:
     """Map a clip's skeleton onto the character by body name and compute joint angles and FK."""
     index = {n: i for i, n in enumerate(clip.node_names)}
@@ -133,6 +160,7 @@ class MotionLib:
             raise ValueError(f"weights must be {len(clips)} non-negative numbers with a positive sum")
         self.clip_weights = torch.as_tensor(w / w.sum(), dtype=torch.float64, device=self.device)
 
+        warn_dropped_bodies(clips, character)
         per_clip = {name: [] for name in ("root_pos", "root_rot", "root_vel", "root_ang_vel", "dof_pos", "dof_vel", "body_pos", "body_rot", "body_vel", "body_ang_vel")}
         for clip in clips:
             fr = convert_clip(clip, character)

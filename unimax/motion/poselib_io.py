@@ -111,13 +111,11 @@ def load_poselib_motion(path: str | Path) -> MotionClip:
     if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
         raise MotionFormatError(f"{path}: field 'skeleton_tree.node_names' must be a list of strings")
     fps = data.get("fps")
-    try:
-        fps = float(fps)
-    except (TypeError, ValueError):
-        raise MotionFormatError(f"{path}: field 'fps' must be a number, got {fps!r}") from None
+    if isinstance(fps, (bool, np.bool_)) or not isinstance(fps, (int, float, np.integer, np.floating)):
+        raise MotionFormatError(f"{path}: field 'fps' must be a number, got {fps!r}")  # float("30") would pass text
     clip = MotionClip(
         name=path.stem,
-        fps=fps,
+        fps=float(fps),
         node_names=list(names),
         parent_indices=_array(tree, "parent_indices", path, np.int64),
         local_translation=_array(tree, "local_translation", path),

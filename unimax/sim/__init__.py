@@ -6,16 +6,19 @@ real work, optional dependency ``unimax[gpu]``).
 
 from __future__ import annotations
 
+from typing import Literal, get_args
+
 import numpy as np
 
 from unimax.character.character import Character
 from unimax.sim.backend import BatchedSim, SimFrame
 
-BACKENDS = ("mujoco", "mjx")
+Backend = Literal["mujoco", "mjx"]
+BACKENDS: tuple[str, ...] = get_args(Backend)
 
 
 def make_sim(
-    backend: str,
+    backend: Backend,
     character: Character,
     num_envs: int,
     threads: int = 0,
@@ -38,4 +41,4 @@ def make_sim(
     raise ValueError(f"unknown simulation backend {backend!r}; expected one of {list(BACKENDS)}")
 
 
-__all__ = ["BACKENDS", "BatchedSim", "SimFrame", "make_sim"]
+__all__ = ["BACKENDS", "Backend", "BatchedSim", "SimFrame", "make_sim"]

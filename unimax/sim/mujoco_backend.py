@@ -34,7 +34,7 @@ import numpy as np
 import torch
 
 from unimax.character.character import Character
-from unimax.motion import rotations as rot
+from unimax import rotations as rot
 from unimax.sim.backend import SIM_STATE_FIELDS, SimFrame, Tensor, check_env_ids, check_sim_state
 from unimax.sim.model import build_sim_model, ground_sensor_columns
 

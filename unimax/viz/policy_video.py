@@ -55,9 +55,9 @@ def register(sub) -> None:
 
 def _run_watch(args) -> int:
     from unimax.character import load_character
-    from unimax.eval.loading import read_checkpoint
+    from unimax.learning.checkpoint import read_trainer_checkpoint
 
-    character = load_character(read_checkpoint(args.checkpoint)["character"])
+    character = load_character(read_trainer_checkpoint(args.checkpoint)["character"])
     lib = MotionLib.from_path(args.motions, character)
     for path in record_policy(args.checkpoint, lib, args.out, steps=args.steps, width=args.size[0], height=args.size[1]):
         print(f"wrote {path}")

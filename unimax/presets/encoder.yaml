@@ -1,6 +1,6 @@
 # Stage 1: the classification-based encoder (paper Section 5; Adam lr 0.01, 2000 epochs).
 # These are the dataclass defaults of unimax.encoder.config.EncoderConfig, spelled out.
-#   unimax encoder train --motions DIR --out runs/encoder_x --config encoder --set train.seed=1
+#   unimax encoder train --motions DIR --out runs/encoder_x --preset encoder --set train.seed=1
 features:
   name: amp            # the discriminator's per-frame observation (warrior: 140-D)
   window_frames: 60    # 2 s at 30 fps

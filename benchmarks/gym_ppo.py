@@ -1,5 +1,8 @@
 """Train our PPO on standard Gymnasium tasks, to check it against published results.
 
+The driver of ``benchmarks/ppo_gymnasium.py`` (a check of :mod:`unimax.learning.ppo`, not part
+of the library, which never needs Gymnasium to train a character).
+
 The humanoid environments have no reference return to compare with; Gymnasium's MuJoCo
 tasks do (CleanRL's ``ppo_continuous_action``). This driver wires the generic pieces —
 :class:`ActorCritic`, :class:`RolloutBuffer`, :class:`PPO`, :class:`ReturnScaler` — to a
@@ -22,6 +25,7 @@ import numpy as np
 import torch
 
 from unimax.learning.checkpoint import save_checkpoint
+from unimax.torch_threads import torch_threads
 from unimax.learning.networks import Activation, ActorCritic
 from unimax.learning.normalizer import ReturnScaler
 from unimax.learning.ppo import PPO, PPOConfig, RolloutBuffer
@@ -121,8 +125,12 @@ def evaluate(policy: ActorCritic, env_id: str, episodes: int, seed: int) -> floa
 def train(
     config: GymPPOConfig, out_dir: Path | None = None, log: Callable[[str], None] = print
 ) -> GymPPOResult:
-    """Train PPO on ``config.env_id`` for ``config.total_steps`` environment steps."""
-    torch.set_num_threads(config.torch_threads)
+    """Train PPO on ``config.env_id`` for ``config.total_steps`` environment steps (on ``config.torch_threads`` threads)."""
+    with torch_threads(config.torch_threads):
+        return _train(config, out_dir, log)
+
+
+def _train(config: GymPPOConfig, out_dir: Path | None, log: Callable[[str], None]) -> GymPPOResult:
     torch.manual_seed(config.seed)
     np.random.seed(config.seed)
     generator = torch.Generator().manual_seed(config.seed)

@@ -5,8 +5,8 @@
 #   unimax data subset ase-sword-shield --clips Idle_Battle Atk_SlashDown Atk_Stab \
 #       Shield_BlockUp Shield_BlockDown --out runs/ss5/manifest.yaml
 #   unimax encoder train --motions runs/ss5/manifest.yaml --out runs/encoder_ss5
-#   unimax train --preset cpu-small motions=runs/ss5/manifest.yaml encoder=runs/encoder_ss5 \
-#       skills.center_prob=1.0 time_limit_minutes=58
+#   unimax train --preset cpu-small --set motions=runs/ss5/manifest.yaml --set encoder=runs/encoder_ss5 \
+#       --set skills.center_prob=1.0 --set time_limit_minutes=58
 motions: ""            # "" = the built-in clips (unimax/motion/builtin)
 encoder: runs/encoder_builtin
 out: runs/unimax_cpu_small

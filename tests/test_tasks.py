@@ -1,0 +1,279 @@
+"""High-level tasks: reward terms by hand, goals in the heading frame, the frozen controller, a train-task smoke run."""
+
+from __future__ import annotations
+
+import math
+import types
+from pathlib import Path
+
+import pytest
+import torch
+
+from unimax.tasks.config import LocationConfig, SteeringConfig, TaskConfig
+from unimax.tasks.location import LocationTask, location_terms
+from unimax.tasks.rewards import RewardBreakdown, compose_rewards, normalize_latent, style_reward
+from unimax.tasks.steering import SteeringTask, command_met, steering_terms
+
+BUILTIN = Path(__file__).resolve().parents[1] / "unimax" / "motion" / "builtin" / "manifest.yaml"
+IDENTITY = torch.tensor([[0.0, 0.0, 0.0, 1.0]])  # xyzw: facing +x
+FACING_Y = torch.tensor([[0.0, 0.0, math.sin(math.pi / 4), math.cos(math.pi / 4)]])  # 90° about z: facing +y
+
+
+def test_location_terms_match_hand_computed_values():
+    # root at the origin facing +x, moved 0.02 m along +x in 1/30 s (0.6 m/s), target 2 m ahead:
+    # position exp(-0.5·4) = 0.135335, velocity exp(-4·(1 - 0.6)²) = exp(-0.64) = 0.527292, facing 1
+    terms = location_terms(torch.zeros(1, 3), torch.tensor([[-0.02, 0.0, 0.0]]), IDENTITY, torch.tensor([[2.0, 0.0]]), 1 / 30, LocationConfig())
+    assert terms["position"].item() == pytest.approx(0.135335, abs=1e-6)
+    assert terms["velocity"].item() == pytest.approx(0.527292, abs=1e-6)
+    assert terms["facing"].item() == pytest.approx(1.0)
+    weights = {"position": 0.5, "velocity": 0.4, "facing": 0.1}
+    assert compose_rewards(terms, weights).item() == pytest.approx(0.5 * 0.135335 + 0.4 * 0.527292 + 0.1, abs=1e-6)  # 0.378585
+    # moving away: no velocity reward; facing away from the target: no facing reward
+    away = location_terms(torch.zeros(1, 3), torch.tensor([[-0.02, 0.0, 0.0]]), IDENTITY, torch.tensor([[-2.0, 0.0]]), 1 / 30, LocationConfig())
+    assert away["velocity"].item() == 0.0 and away["facing"].item() == 0.0
+    # within sqrt(0.5) m of the target both are 1, whatever the motion
+    near = location_terms(torch.zeros(1, 3), torch.tensor([[0.02, 0.0, 0.0]]), IDENTITY, torch.tensor([[-0.5, 0.0]]), 1 / 30, LocationConfig())
+    assert near["velocity"].item() == 1.0 and near["facing"].item() == 1.0 and near["position"].item() == pytest.approx(math.exp(-0.125))
+
+
+def test_steering_terms_match_hand_computed_values():
+    # command +x at 1 m/s, velocity (0.6, 0.3): along 0.6, sideways 0.3 →
+    # direction exp(-0.25·(0.4² + 0.1·0.3²)) = exp(-0.04225) = 0.958630; facing +x against a commanded +y: 0
+    terms = steering_terms(torch.tensor([[0.6, 0.3]]), IDENTITY, torch.tensor([[1.0, 0.0]]), torch.tensor([1.0]), torch.tensor([[0.0, 1.0]]), SteeringConfig())
+    assert terms["direction"].item() == pytest.approx(0.958630, abs=1e-6)
+    assert terms["facing"].item() == 0.0
+    assert compose_rewards(terms, {"direction": 0.7, "facing": 0.3}).item() == pytest.approx(0.671041, abs=1e-6)
+    backwards = steering_terms(torch.tensor([[-0.6, 0.0]]), IDENTITY, torch.tensor([[1.0, 0.0]]), torch.tensor([1.0]), torch.tensor([[1.0, 0.0]]), SteeringConfig())
+    assert backwards["direction"].item() == 0.0 and backwards["facing"].item() == 1.0
+    cfg = SteeringConfig(angle_tolerance_deg=30.0, speed_tolerance=0.5)
+    v = torch.tensor([[1.0, 0.5], [1.0, 0.7], [0.4, 0.0]])  # 26.6° at 1.12 m/s: met; 35°: not; 0.6 m/s short: not
+    assert command_met(v, torch.tensor([[1.0, 0.0]]).expand(3, 2), torch.ones(3), cfg).tolist() == [True, False, False]
+
+
+def test_compose_rewards_refuses_unnamed_terms_and_logs_every_term():
+    terms = {"task": torch.tensor([1.0, 0.0]), "style": torch.tensor([0.5, -1.0])}
+    total = compose_rewards(terms, {"task": 0.9, "style": 0.1})
+    assert torch.allclose(total, torch.tensor([0.95, -0.1]))
+    with pytest.raises(KeyError, match="same terms"):
+        compose_rewards(terms, {"task": 1.0, "stlye": 0.1})
+    means = RewardBreakdown(total, terms).means()
+    assert means == pytest.approx({"reward/total": 0.425, "reward/task": 0.5, "reward/style": -0.25})
+
+
+def test_style_reward_is_the_cosine_of_the_normalized_action_to_the_center():
+    z_bar = torch.tensor([[3.0, 4.0, 0.0], [0.0, 0.0, -2.0]])
+    z = normalize_latent(z_bar)
+    assert torch.allclose(z.norm(dim=-1), torch.ones(2))
+    assert torch.allclose(z[0], torch.tensor([0.6, 0.8, 0.0]))
+    u = torch.tensor([1.0, 0.0, 0.0])
+    assert torch.allclose(style_reward(z, u), torch.tensor([0.6, 0.0]))  # uᵀz
+    with pytest.raises(ValueError, match="does not fit"):
+        style_reward(z, torch.ones(4))
+
+
+def test_goals_are_observed_in_the_heading_frame():
+    task = LocationTask(TaskConfig(), 1, 1 / 30)
+    task.target[:] = torch.tensor([[1.0, 3.0]])
+    root = torch.tensor([[1.0, 1.0, 0.9]])
+    assert torch.allclose(task.observe(root, IDENTITY), torch.tensor([[0.0, 2.0]]), atol=1e-6)  # 2 m to the left
+    assert torch.allclose(task.observe(root, FACING_Y), torch.tensor([[2.0, 0.0]]), atol=1e-6)  # facing +y: 2 m ahead
+    steer = SteeringTask(TaskConfig(), 1, 1 / 30)
+    steer.direction[:], steer.speed[:], steer.facing[:] = torch.tensor([[0.0, 1.0]]), 1.5, torch.tensor([[-1.0, 0.0]])
+    assert torch.allclose(steer.observe(root, FACING_Y), torch.tensor([[1.0, 0.0, 1.5, 0.0, 1.0]]), atol=1e-6)
+
+
+def test_goals_are_drawn_around_the_character_and_change_on_schedule():
+    cfg = TaskConfig(change_steps_min=10, change_steps_max=20)
+    cfg.location.target_range = 2.0
+    task = LocationTask(cfg, 64, 1 / 30, seed=3)
+    ids = torch.arange(64)
+    root = torch.tensor([[5.0, -3.0, 0.9]]).expand(64, 3)
+    task.start_episodes(ids, torch.zeros(64, dtype=torch.long), root, IDENTITY.expand(64, 4))
+    offset = task.target - root[:, :2]
+    assert float(offset.abs().max()) <= 2.0 and float(offset.std()) > 0.5
+    assert bool(((task.change_at >= 10) & (task.change_at <= 20)).all()) and bool((task.goal_index == 1).all())
+    before = task.target.clone()
+    changed = task.update(torch.full((64,), 15, dtype=torch.long), root, IDENTITY.expand(64, 4))
+    due = task.goal_index == 2
+    assert changed.numel() == int(due.sum()) > 0 and not torch.equal(task.target[due], before[due]) and torch.equal(task.target[~due], before[~due])
+    never = LocationTask(TaskConfig(change_steps_max=0), 4, 1 / 30)
+    never.start_episodes(torch.arange(4), torch.zeros(4, dtype=torch.long), root[:4], IDENTITY.expand(4, 4))
+    assert never.update(torch.full((4,), 10_000, dtype=torch.long), root[:4], IDENTITY.expand(4, 4)).numel() == 0
+
+
+def test_strike_is_refused_with_what_it_needs():
+    from unimax.tasks.registry import make_task
+
+    with pytest.raises(ValueError, match="pillar per environment"):
+        make_task(TaskConfig(name="strike"), 2, 1 / 30)
+
+
+@pytest.fixture(scope="module")
+def lib(warrior):
+    from unimax.motion.motion_lib import MotionLib
+
+    return MotionLib.from_path(BUILTIN, warrior)
+
+
+@pytest.fixture(scope="module")
+def tiny_llc(tmp_path_factory, lib):
+    """A tiny UniMax checkpoint (8-D latents) on the built-in clips, made without data or training."""
+    from test_eval_checkpoint import write_checkpoint
+
+    path = tmp_path_factory.mktemp("llc")
+    centers = torch.nn.functional.normalize(torch.randn(lib.num_clips, 8, generator=torch.Generator().manual_seed(0)), dim=-1)
+    write_checkpoint(path, lib, centers)
+    return path
+
+
+def test_the_frozen_controller_normalizes_z_and_receives_no_gradient(tiny_llc, warrior):
+    from unimax.eval.loading import CheckpointPolicy
+    from unimax.eval.rollout import SkillClock
+    from unimax.learning.ppo import PPO, PPOConfig, RolloutBuffer
+    from unimax.tasks.config import HighLevelNetworkConfig
+    from unimax.tasks.controller import FrozenController, controller_state
+    from unimax.tasks.trainer import build_task_policy
+
+    state = controller_state(str(tiny_llc))
+    llc = FrozenController(state, warrior)
+    assert not any(p.requires_grad for p in llc.net.parameters())
+    obs = torch.randn(4, llc.net.obs_dim)
+    z_bar = torch.randn(4, 8)
+    a = llc(obs, z_bar)
+    assert torch.allclose(a, llc(obs, 7.5 * z_bar), atol=1e-6)  # only the direction of z̄ reaches π
+    plain = CheckpointPolicy(state, warrior)
+    clock = SkillClock(torch.zeros(4, dtype=torch.float64), torch.zeros(4, dtype=torch.float64), torch.zeros(4, dtype=torch.bool))
+    assert torch.allclose(a, plain(obs, normalize_latent(z_bar), clock), atol=1e-6)  # no progress encoding: z is no center
+
+    # a PPO update of ω on rewards computed from π's actions leaves π untouched
+    before = {k: v.clone() for k, v in llc.net.state_dict().items()}
+    omega = build_task_policy(HighLevelNetworkConfig(actor_hidden=[16], critic_hidden=[16]), llc.net.obs_dim, 8)
+    ppo = PPO(omega, PPOConfig(num_epochs=2, num_mini_batches=1))
+    buf = RolloutBuffer(3, 4, llc.net.obs_dim, 8)
+    for _ in range(3):
+        x = omega.preprocess(obs, update=True)
+        sample = omega.act(x)
+        reward = llc(obs, sample.actions).sum(-1)
+        buf.add(x, sample, reward, torch.zeros(4, dtype=torch.bool), torch.zeros(4, dtype=torch.bool))
+    buf.compute_returns(torch.zeros(4), 0.99, 0.95)
+    stats = ppo.update(buf)
+    assert stats["grad_norm"] > 0  # ω did learn
+    assert all(p.grad is None for p in llc.net.parameters())
+    assert all(torch.equal(before[k], v) for k, v in llc.net.state_dict().items())
+
+
+def _task_env(warrior, task_cfg: TaskConfig, episode_length: int = 300, n: int = 2):
+    from unimax.envs.config import CharacterEnvConfig
+    from unimax.tasks.task_env import TaskEnv
+
+    env_cfg = CharacterEnvConfig(num_envs=n, threads=1, init_mode="default", disc_history=1, episode_length=episode_length)
+    return TaskEnv(env_cfg, task_cfg, warrior)
+
+
+def test_a_high_level_step_counts_only_the_steps_of_its_episode(tiny_llc, warrior):
+    """k = 5 control steps, episodes of 3: the transition is truncated at step 3 and averages those 3 steps."""
+    from unimax.tasks.controller import FrozenController, controller_state
+    from unimax.tasks.hierarchy import HighLevelEnv
+
+    env = _task_env(warrior, TaskConfig(), episode_length=3)
+    hl = HighLevelEnv(env, FrozenController(controller_state(str(tiny_llc)), warrior), llc_steps=5)
+    seen = []
+    obs, terms, terminated, truncated, info = hl.step(torch.randn(2, 8), on_control_step=lambda i: seen.append(i["task_terms"]["position"].clone()))
+    assert len(seen) == 5 and info["steps"].tolist() == [3.0, 3.0]
+    assert truncated.all() and not terminated.any()
+    assert torch.allclose(terms["position"], torch.stack(seen[:3]).mean(0))
+    assert obs.shape == (2, env.obs_size) and not torch.allclose(info["final_obs"], obs)  # pre-reset vs. 2 steps into the next episode
+    assert env.env.progress.tolist() == [2, 2] and env.task.goal_index.tolist() == [2, 2]  # new episode, new goal
+    env.close()
+
+
+def test_a_task_termination_ends_and_resets_the_episode(warrior):
+    from unimax.tasks.task import TaskStep
+
+    class EndsAtOnce(LocationTask):
+        def step(self, frame, prev_root_pos):
+            base = super().step(frame, prev_root_pos)
+            return TaskStep(base.terms, base.success, torch.tensor([True, False]))
+
+    env = _task_env(warrior, TaskConfig())
+    env.task.__class__ = EndsAtOnce
+    _, _, terminated, truncated, info = env.step(torch.zeros(2, warrior.num_dofs))
+    assert terminated.tolist() == [True, False] and not truncated.any()
+    assert env.env.progress.tolist() == [0, 1] and env.task.goal_index.tolist() == [2, 1]
+    assert not torch.allclose(info["final_obs"][0], env.env.obs[0])  # the terminal observation survived the reset
+    env.close()
+
+
+def test_success_metrics_score_goal_segments():
+    from unimax.tasks.evaluate import success_metrics
+
+    success = torch.zeros(2, 10, dtype=torch.bool)
+    goal = torch.ones(2, 10, dtype=torch.long)
+    goal[1, 5:] = 2
+    success[0, 3] = True  # rollout 0: one goal, reached after 4 steps
+    success[1, 9] = True  # rollout 1: goal 1 missed, goal 2 reached after its 5th step
+    m = success_metrics(success, goal, 0.5, min_segment_steps=5)
+    assert m["segments"] == 3 and m["success_rate"] == pytest.approx(2 / 3)
+    assert m["time_to_success_mean_s"] == pytest.approx((2.0 + 2.5) / 2)
+    assert success_metrics(success, goal, 0.5, min_segment_steps=6)["segments"] == 1  # the 5-step segments are not scored
+
+
+def test_style_adherence_is_the_share_of_windows_labelled_as_the_style(warrior):
+    from unimax.eval.rollout import ALL_FIELDS, Trajectory
+    from unimax.tasks.evaluate import TaskRollouts, style_metrics
+
+    n, t = 2, 12
+    fields = {f: torch.zeros(n, t, 3) for f in ALL_FIELDS}
+    fallen = torch.zeros(n, t, dtype=torch.bool)
+    fallen[1, 6] = True  # rollout 1 falls at step 6: only its first window counts
+    traj = Trajectory(fields, torch.full((n,), -1), 1 / 30, fallen=fallen)
+    rows = torch.arange(n).repeat_interleave(t).float()  # frame feature = rollout index
+
+    class Artifact:
+        window_frames = 4
+
+        def frame_features(self, character, state):
+            return rows.unsqueeze(1)
+
+        def predict(self, windows):  # rollout 0 looks like clip 1, rollout 1 like clip 0
+            return (1 - windows[:, 0, 0]).long()
+
+    ro = TaskRollouts(traj, torch.zeros(n, t, dtype=torch.bool), torch.ones(n, t, dtype=torch.long), torch.zeros(n, t, 2), None, None, warrior)
+    m = style_metrics(ro, Artifact(), window_stride=2, style_id=1, clip_names=["a", "b"])
+    # rollout 0: windows at 0, 2, 4, 6, 8 (5, all upright); rollout 1: windows at 0 and 2 end before step 6
+    assert m["windows"] == 7 and m["style_share"] == pytest.approx(5 / 7) and m["skill_usage"] == pytest.approx({"a": 2 / 7, "b": 5 / 7})
+
+
+def test_train_task_smoke_two_iterations_resume_and_evaluate(tmp_path, tiny_llc):
+    from unimax.cli import main
+    from unimax.learning.run_log import read_scalars
+    from unimax.tasks.checkpoint import read_task_checkpoint
+
+    out = tmp_path / "run"
+    tiny = [
+        "--set", "env.num_envs=4", "--set", "env.threads=1", "--set", "horizon=4", "--set", "llc_steps=2", "--set", "torch_threads=1",
+        "--set", "networks.actor_hidden=[16]", "--set", "networks.critic_hidden=[16]", "--set", "ppo.num_mini_batches=2", "--set", "ppo.num_epochs=1",
+        "--set", f"out={out}",
+    ]
+    base = ["train-task", "--task", "steering", "--llc", str(tiny_llc), "--style", "Idle", "--w-style", "0.3", "--quiet", *tiny]
+    assert main([*base, "--max-iterations", "2"]) == 0
+    state = read_task_checkpoint(out)
+    assert state["iteration"] == 2 and state["samples"] == 2 * 4 * 4 * 2 and state["task"] == "steering"
+    assert state["config"]["reward"] == {"task_weight": 1.0, "style_weight": 0.3, "style_clip": "Idle"}
+    cols = read_scalars(out / "scalars.csv")
+    for key in ("reward/total", "reward/task", "reward/style", "reward/steering/direction", "reward/steering/facing", "ppo/policy_loss"):
+        assert key in cols and len(cols[key]) == 2, key
+    assert main([*base, "--max-iterations", "2"]) == 2  # the folder holds a run: refused without --resume/--overwrite
+    assert main([*base, "--max-iterations", "1", "--resume"]) == 0
+    assert read_task_checkpoint(out)["iteration"] == 3 and len(read_scalars(out / "scalars.csv")["samples"]) == 3
+
+    report = tmp_path / "eval"
+    sets = ["--set", "num_envs=2", "--set", "steps=16", "--set", "min_segment_steps=4", "--set", "video_envs=1", "--set", "video_size=[64,48]", "--set", "threads=1"]
+    assert main(["eval-task", str(out), "--out", str(report), *sets]) == 0
+    import json
+
+    metrics = json.loads((report / "metrics.json").read_text())
+    assert metrics["task"] == "steering" and metrics["rollouts"] == 2 and metrics["steps"] == 16 and metrics["segments"] == 2
+    assert "skipped" in metrics["style"]  # the tiny controller names no encoder
+    assert (report / "rollouts.mp4").stat().st_size > 0 and (report / "rollouts.png").stat().st_size > 0
+    assert "success rate" in (report / "report.md").read_text()

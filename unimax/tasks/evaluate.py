@@ -1,0 +1,187 @@
+"""Task evaluation: success rate, time to success, and style adherence of a trained ω.
+
+Deterministic rollouts (ω's mean z̄, the controller's mean action) of ``steps`` control
+steps, without early termination (a character that falls stays down and fails), goals
+changed every ``change_steps`` (0: one goal per rollout). Each rollout is cut into goal
+segments; a segment succeeds when the task's success test holds at some step of it, and its
+time to success is from the segment's start to that step. Segments shorter than
+``min_segment_steps`` (cut by the rollout's end) are not scored.
+
+Style adherence: the stage-1 encoder classifies the 2-s windows of every rollout before its
+first fall (the machinery of :mod:`unimax.eval.controllability`); the share labelled as the
+style clip is the adherence, and the share of every clip is the skill usage (with no style,
+which skills ω composed the task from).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+
+from unimax.character import load_character
+from unimax.character.character import Character
+from unimax.config import _build
+from unimax.eval.controllability import window_starts
+from unimax.eval.rollout import ALL_FIELDS, Trajectory
+from unimax.learning.checkpoint import trainer_checkpoint_file
+from unimax.tasks.checkpoint import read_task_checkpoint
+from unimax.tasks.config import TaskEvalConfig, TaskTrainConfig
+from unimax.tasks.controller import FrozenController
+from unimax.tasks.hierarchy import HighLevelEnv
+from unimax.tasks.task_env import TaskEnv
+from unimax.tasks.trainer import build_task_policy
+
+Tensor = torch.Tensor
+
+
+@dataclass
+class TaskRollouts:
+    """N deterministic rollouts of T control steps: states, goals and success per step."""
+
+    trajectory: Trajectory  # simulated states after each step (ALL_FIELDS) and falls, as the evaluator records them
+    success: Tensor  # (N, T) bool
+    goal_index: Tensor  # (N, T) long: which goal of its rollout the step pursued
+    task_obs: Tensor  # (N, T, G): the goal in the heading frame, before each step's goal change
+    config: TaskTrainConfig
+    controller: FrozenController
+    character: Character
+
+
+def train_config_of(state: dict[str, Any], source: str = "checkpoint") -> TaskTrainConfig:
+    """The run's resolved configuration, as a dataclass (today's defaults for keys added since)."""
+    return _build(TaskTrainConfig, state["config"], "", source)
+
+
+@torch.no_grad()
+def task_rollouts(state: dict[str, Any], cfg: TaskEvalConfig, source: str = "checkpoint") -> TaskRollouts:
+    """Roll out the task policy of a ``train-task`` checkpoint ``state`` under ``cfg``."""
+    train = train_config_of(state, source)
+    character = load_character(state["llc"]["character"])
+    controller = FrozenController(state["llc"], character)
+    env_cfg = dataclasses.replace(
+        train.env, num_envs=cfg.num_envs, threads=cfg.threads, episode_length=cfg.steps + train.llc_steps + 1, early_termination=False, seed=cfg.seed,
+    )
+    task_cfg = dataclasses.replace(train.task, change_steps_min=max(1, cfg.change_steps), change_steps_max=cfg.change_steps)
+    env = HighLevelEnv(TaskEnv(env_cfg, task_cfg, character), controller, train.llc_steps)
+    policy = build_task_policy(train.networks, env.obs_size, env.action_size)
+    policy.load_state_dict(state["ppo"]["policy"])
+    policy.eval()
+    record: dict[str, list[Tensor]] = {k: [] for k in ("success", "goal_index", "task_obs", "fallen", *ALL_FIELDS)}
+    task_env = env.task_env
+
+    def on_control_step(info: dict[str, Any]) -> None:
+        frame = task_env.env.sim.state()
+        record["success"].append(info["success"].clone())
+        record["goal_index"].append(info["goal_index"])
+        record["task_obs"].append(info["final_task_obs"])
+        record["fallen"].append(task_env.env.fallen(frame).clone())
+        for f in ALL_FIELDS:
+            record[f].append(getattr(frame, f).clone())
+
+    obs = env.observation()
+    for _ in range(math.ceil(cfg.steps / train.llc_steps)):
+        z_bar = policy.act(policy.preprocess(obs), None, deterministic=True).actions
+        obs, *_ = env.step(z_bar, on_control_step)
+    env.task_env.close()
+    stacked = {k: torch.stack(v[: cfg.steps], dim=1) for k, v in record.items()}
+    trajectory = Trajectory({f: stacked[f] for f in ALL_FIELDS}, torch.full((cfg.num_envs,), -1), task_env.dt, fallen=stacked["fallen"])
+    return TaskRollouts(trajectory, stacked["success"], stacked["goal_index"], stacked["task_obs"], train, controller, character)
+
+
+def success_metrics(success: Tensor, goal_index: Tensor, dt: float, min_segment_steps: int) -> dict[str, Any]:
+    """Success rate and time to success over the goal segments of (N, T) rollouts."""
+    reached, times, scored = 0, [], 0
+    n, t = success.shape
+    for i in range(n):
+        change = torch.nonzero(goal_index[i, 1:] != goal_index[i, :-1]).squeeze(1) + 1
+        bounds = [0, *change.tolist(), t]
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            if b - a < min_segment_steps and not (a == 0 and b == t):
+                continue
+            scored += 1
+            hits = torch.nonzero(success[i, a:b]).squeeze(1)
+            if hits.numel():
+                reached += 1
+                times.append((int(hits[0]) + 1) * dt)
+    ts = torch.tensor(times, dtype=torch.float64)
+    return {
+        "segments": scored,
+        "success_rate": reached / scored if scored else float("nan"),
+        "time_to_success_mean_s": float(ts.mean()) if times else float("nan"),
+        "time_to_success_median_s": float(ts.median()) if times else float("nan"),
+    }
+
+
+def style_metrics(rollouts: TaskRollouts, artifact, window_stride: int, style_id: int | None, clip_names: list[str]) -> dict[str, Any]:
+    """Shares of the 2-s windows before each rollout's first fall that the encoder labels as each clip."""
+    traj = rollouts.trajectory
+    n, t, w = traj.num, traj.steps, artifact.window_frames
+    starts = window_starts(t, w, 0, window_stride)
+    idx = starts[:, None] + torch.arange(w)[None, :]  # (K, W)
+    feats = artifact.frame_features(rollouts.character, traj.flat_state()).reshape(n, t, -1)
+    upright = traj.fallen.cumsum(dim=1) == 0
+    valid = upright[:, idx].all(dim=2).reshape(-1)
+    windows = feats[:, idx].reshape(n * starts.numel(), w, -1)[valid]
+    style = clip_names[style_id] if style_id is not None else None
+    if windows.shape[0] == 0:
+        return {"windows": 0, "style_clip": style, "style_share": float("nan") if style else None, "skill_usage": {}}
+    pred = torch.cat([artifact.predict(x) for x in windows.split(2048)])
+    usage = torch.bincount(pred, minlength=len(clip_names)).double() / pred.numel()
+    return {
+        "windows": int(pred.numel()),
+        "style_clip": style,
+        "style_share": float(usage[style_id]) if style_id is not None else None,
+        "skill_usage": {name: float(u) for name, u in zip(clip_names, usage)},
+    }
+
+
+def style_encoder(state: dict[str, Any], cfg: TaskEvalConfig, character: Character) -> tuple[Any, str]:
+    """The controller's stage-1 artifact checked against its dataset, or ``(None, why not)``."""
+    from unimax.eval.config import EvalConfig
+    from unimax.eval.loading import load_motions, load_skill_space
+
+    llc = train_config_of(state).llc
+    motions = cfg.motions or state["llc"].get("config", {}).get("motions", "")
+    eval_cfg = EvalConfig(motions=motions, character=character.name, encoder=cfg.encoder)
+    try:
+        lib = load_motions(eval_cfg)
+        space = load_skill_space(eval_cfg, lib, [llc] if llc and trainer_checkpoint_file(llc).exists() else [])
+    except (FileNotFoundError, ValueError) as err:
+        return None, f"no encoder for style adherence ({err})"
+    if not space.has_encoder:
+        return None, f"no encoder for style adherence (the controller {llc} names none that exists here; give --set encoder=...)"
+    return space.artifact, ""
+
+
+def evaluate_task(spec: str, cfg: TaskEvalConfig, log=print) -> tuple[dict[str, Any], TaskRollouts]:
+    """Every task measurement of the ``train-task`` checkpoint ``spec`` (file or run folder)."""
+    state = read_task_checkpoint(spec)
+    rollouts = task_rollouts(state, cfg, str(spec))
+    train, traj = rollouts.config, rollouts.trajectory
+    metrics: dict[str, Any] = {
+        "checkpoint": str(spec),
+        "task": train.task.name,
+        "trained_samples": int(state["samples"]),
+        "rollouts": traj.num,
+        "steps": traj.steps,
+        "change_steps": cfg.change_steps,
+        **success_metrics(rollouts.success, rollouts.goal_index, traj.dt, cfg.min_segment_steps),
+        "fall_rate": float(traj.fallen.any(dim=1).double().mean()),
+    }
+    log(f"  {train.task.name}: success {100 * metrics['success_rate']:.1f}% of {metrics['segments']} goals, "
+        f"time to success {metrics['time_to_success_mean_s']:.2f} s (mean), falls {100 * metrics['fall_rate']:.1f}% of rollouts")
+    artifact, why = style_encoder(state, cfg, rollouts.character)
+    if artifact is None:
+        metrics["style"] = {"skipped": why}
+        log(f"  style: skipped: {why}")
+    else:
+        clip = train.reward.style_clip
+        style_id = rollouts.controller.clip_id(clip) if clip else None
+        metrics["style"] = style_metrics(rollouts, artifact, cfg.window_stride, style_id, rollouts.controller.clip_names)
+        if style_id is not None:
+            log(f"  style: {100 * metrics['style']['style_share']:.1f}% of {metrics['style']['windows']} windows labelled {clip}")
+    return metrics, rollouts
