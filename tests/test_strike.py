@@ -252,3 +252,32 @@ def test_train_task_strike_two_iterations_and_evaluate(tmp_path, tiny_llc):  # n
     assert main(["eval-task", str(out), "--out", str(report), *sets]) == 0
     metrics = json.loads((report / "metrics.json").read_text())
     assert metrics["task"] == "strike" and metrics["segments"] == 2 and 0.0 <= metrics["success_rate"] <= 1.0
+
+
+def test_the_video_marker_of_the_pillar_is_where_mujoco_draws_the_pillar(warrior):
+    """StrikeTask.markers on a placed, tilted pillar: the same box MuJoCo's own scene holds for the pillar geom."""
+    from unimax.sim.markers import add_to_scene
+
+    sim = pillar_sim(warrior, 2)
+    tilt = torch.tensor([[math.sin(0.3), 0.0, math.sin(0.2), math.cos(0.3)], [0.0, 0.0, 0.0, 1.0]])
+    tilt = tilt / tilt.norm(dim=1, keepdim=True)
+    sim.set_target(None, torch.tensor([[1.5, -0.5, 1.0], [0.0, 2.0, 0.9]]), tilt)
+    task = StrikeTask(TaskConfig(name="strike"), 2, 1 / 30)
+    marks = task.markers(sim.state())
+    assert [len(m) for m in marks] == [1, 1] and marks[0][0].shape == "box"
+
+    model = build_sim_model(warrior, 120.0, pillar=Pillar())
+    data = mujoco.MjData(model)
+    data.qpos[:] = sim.qpos[0].numpy()
+    mujoco.mj_kinematics(model, data)
+    scene, option, camera = mujoco.MjvScene(model, maxgeom=200), mujoco.MjvOption(), mujoco.MjvCamera()
+    mujoco.mjv_updateScene(model, data, option, None, camera, int(mujoco.mjtCatBit.mjCAT_ALL), scene)
+    gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, PILLAR_BODY)
+    theirs = next(scene.geoms[i] for i in range(scene.ngeom) if scene.geoms[i].objid == gid and scene.geoms[i].objtype == int(mujoco.mjtObj.mjOBJ_GEOM))
+    plain = mujoco.MjvScene(warrior.model, maxgeom=10)
+    add_to_scene(plain, marks[0])
+    ours = plain.geoms[0]
+    assert plain.ngeom == 1 and ours.type == theirs.type == int(mujoco.mjtGeom.mjGEOM_BOX)
+    np.testing.assert_allclose(ours.pos, theirs.pos, atol=1e-5)
+    np.testing.assert_allclose(ours.mat, theirs.mat, atol=1e-5)
+    np.testing.assert_allclose(ours.size, theirs.size, atol=1e-6)

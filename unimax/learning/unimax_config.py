@@ -76,6 +76,12 @@ class DiscriminatorTrainConfig:
     # the bonus is paid only on steps whose root is at least this high (m; 0 = every step not fallen):
     # ASE's fall rule does not count a crouch as a fall, and a bonus on it buys a crouch (same section)
     alive_min_root_height: float = 0.0
+    # weight of an imitation reward for center-conditioned environments (0 = the paper's reward alone):
+    # DeepMimic's pose/velocity/key-body/root terms against the clip's frame at the motion time, paid
+    # while that time is inside the clip (unimax.learning.tracking; docs/EXPERIMENTS.md, "A tracking
+    # reward for center-conditioned episodes")
+    tracking_weight: float = 0.0
+    tracking_sharpness: float = 1.0  # multiplies every term's scale (1 = DeepMimic's; 0.1 leaves a gradient for an untrained policy)
 
 
 def _check_latent_steps(section: str, low: int, high: int) -> None:
@@ -141,5 +147,9 @@ class UniMaxConfig:
                 raise ConfigError(f"case: latent_dim must be >= 2 and focal_start_iteration >= 0, got {c.latent_dim}, {c.focal_start_iteration}")
             if not (0.0 < c.focal_forget_rate <= 1.0 and 0.0 < c.focal_alpha <= 1.0 and 0.0 <= c.focal_floor <= 1.0):
                 raise ConfigError("case: focal_forget_rate and focal_alpha must be in (0, 1], focal_floor in [0, 1]")
+        if self.disc.tracking_weight < 0.0 or self.disc.tracking_sharpness <= 0.0:
+            raise ConfigError(f"disc.tracking_weight must be >= 0 and disc.tracking_sharpness > 0, got {self.disc.tracking_weight}, {self.disc.tracking_sharpness}")
+        if self.disc.tracking_weight > 0.0 and self.method != "unimax":
+            raise ConfigError(f"disc.tracking_weight needs method=unimax (it rewards center-conditioned environments), got method={self.method}")
         if not 0.0 <= self.networks.disc_dropout < 1.0:
             raise ConfigError(f"networks.disc_dropout must be in [0, 1), got {self.networks.disc_dropout}")

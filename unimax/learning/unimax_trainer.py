@@ -37,6 +37,7 @@ from unimax.learning.ppo import PPO, RolloutBuffer
 from unimax.learning.run_folder import CHECKPOINT_FILE, OpenMode, RunFolderError, cut_logs_to, open_run_folder
 from unimax.learning.run_log import RunLog
 from unimax.learning.skill_source import CalmSkills, CaseSkills, ClusterSkills, SkillSource
+from unimax.learning.tracking import TrackingReward
 from unimax.learning.unimax_config import METHOD_NAMES, UniMaxConfig, build_policy
 from unimax.data.sources import resolve_motion_source
 from unimax.motion.builtin_clips import MANIFEST_PATH as BUILTIN_MANIFEST  # noqa: F401 (tests import the path)
@@ -138,7 +139,13 @@ class UniMaxTrainer:
         self.disc_optimizer = torch.optim.Adam(self.disc.parameters(), lr=cfg.disc.learning_rate)
         disc_dim = self.disc.sample_dim
         self.replay = PolicySampleReplay(cfg.disc.replay_capacity, disc_dim, e_disc, keep_prob=cfg.disc.replay_keep_prob)
-        self.buffer = RolloutBuffer(cfg.horizon, n, self.env.obs_size, self.env.num_actions, e, extras={"disc_obs": (disc_dim,), "root_height": (), **self.source.buffer_extras})
+        # the imitation reward (not the paper's; off unless disc.tracking_weight > 0) needs each step's newest frame, time and conditioning
+        self.tracking = TrackingReward(self.lib, character, cfg.disc.tracking_sharpness) if cfg.disc.tracking_weight > 0.0 else None
+        tracking_extras = {"frame": (self.env.disc_obs_size,), "motion_time": (), "on_center": ()} if self.tracking else {}
+        self.buffer = RolloutBuffer(
+            cfg.horizon, n, self.env.obs_size, self.env.num_actions, e,
+            extras={"disc_obs": (disc_dim,), "root_height": (), **tracking_extras, **self.source.buffer_extras},
+        )
 
         # every process starts from rank 0's networks and averages gradients from then on
         for module in (self.policy, self.disc, *self.source.modules()):
@@ -186,7 +193,11 @@ class UniMaxTrainer:
             final_values = None
             if bool((truncated & ~terminated).any()):
                 final_values = self.policy.value(self._policy_input(info["final_obs"], times, clips, use_center, update=False), z)
-            buf.add(x, sample, torch.zeros_like(sample.log_probs), terminated, truncated, final_values, latents=z, disc_obs=disc, root_height=info["root_height"], **self.source.step_extras())
+            tracked = {"frame": info["disc_obs"][:, 0], "motion_time": times.to(torch.float32), "on_center": use_center.to(torch.float32)} if self.tracking else {}
+            buf.add(
+                x, sample, torch.zeros_like(sample.log_probs), terminated, truncated, final_values,
+                latents=z, disc_obs=disc, root_height=info["root_height"], **tracked, **self.source.step_extras(),
+            )
             self.sim_failures += int(info["sim_failed"].sum())
             self.episode_steps += 1
             done = terminated | truncated
@@ -216,8 +227,21 @@ class UniMaxTrainer:
         rewards = style_reward(logits, self.cfg.disc.reward_scale).reshape(t, n)
         trained, stats = self.source.rewards(rewards, buf)
         self.source_stats = {**stats, **self.source.observe_rollout(logits, latents)}
-        buf.rewards = trained + self.alive_bonus(buf.extras["root_height"])
+        buf.rewards = trained + self.alive_bonus(buf.extras["root_height"]) + self.tracking_reward()
         return rewards
+
+    def tracking_reward(self) -> Tensor:
+        """``disc.tracking_weight`` · r_track (T, N) of the rollout (zeros when off); see :mod:`unimax.learning.tracking`."""
+        buf = self.buffer
+        if self.tracking is None:
+            return torch.zeros(buf.num_steps, buf.num_envs)
+        x = buf.extras
+        clips = torch.stack(self._step_clips)
+        r = self.tracking(x["frame"].flatten(0, 1), clips.flatten(), x["motion_time"].flatten().to(torch.float64), x["on_center"].flatten() > 0.5)
+        paid = r > 0
+        self.source_stats["tracking_reward"] = float(r[paid].mean()) if bool(paid.any()) else 0.0  # mean over paid steps
+        self.source_stats["tracking_paid"] = float(paid.to(torch.float32).mean())
+        return self.cfg.disc.tracking_weight * r.reshape(buf.num_steps, buf.num_envs)
 
     def alive_bonus(self, root_height: Tensor) -> Tensor:
         """``disc.alive_bonus`` on every step whose root is at least ``disc.alive_min_root_height`` high."""

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import mujoco
 
 PILLAR_BODY = "unimax_pillar"
+PILLAR_RGBA = (0.55, 0.4, 0.25, 1.0)  # wood brown, in the simulation and in videos
 
 #: what the pillar adds to the character's model: one body with one free joint and one geom
 PILLAR_COUNTS = {"nq": 7, "nv": 6, "nu": 0, "nbody": 1, "ngeom": 1, "njnt": 1}
@@ -53,5 +54,5 @@ def add_pillar(spec: mujoco.MjSpec, pillar: Pillar) -> None:
         conaffinity=1,
         condim=3,
         friction=[float(pillar.friction), 0.005, 0.0001],
-        rgba=[0.55, 0.4, 0.25, 1.0],
+        rgba=list(PILLAR_RGBA),
     )

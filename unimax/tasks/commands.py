@@ -69,7 +69,7 @@ def render_rollouts(rollouts, stem: Path, count: int, size: list[int]) -> list[P
     for i in range(min(count, traj.num)):
         f = traj.fields
         qpos = qpos_trajectory(f["root_pos"][i].double().numpy(), f["root_rot"][i].double().numpy(), f["dof_pos"][i].double().numpy())
-        rendered = render_qpos_frames(rollouts.character, qpos, width=width, height=height)
+        rendered = render_qpos_frames(rollouts.character, qpos, width=width, height=height, markers=[step[i] for step in rollouts.markers])
         frames += rendered
         picks = list(range(0, len(rendered), max(1, len(rendered) // 4)))[:4]
         sheet += [rendered[k] for k in picks]

@@ -28,6 +28,7 @@ from unimax.config import _build
 from unimax.eval.controllability import window_starts
 from unimax.eval.rollout import ALL_FIELDS, Trajectory
 from unimax.learning.checkpoint import trainer_checkpoint_file
+from unimax.sim.markers import Marker
 from unimax.tasks.checkpoint import read_task_checkpoint
 from unimax.tasks.config import TaskEvalConfig, TaskTrainConfig
 from unimax.tasks.controller import FrozenController
@@ -46,6 +47,7 @@ class TaskRollouts:
     success: Tensor  # (N, T) bool
     goal_index: Tensor  # (N, T) long: which goal of its rollout the step pursued
     task_obs: Tensor  # (N, T, G): the goal in the heading frame, before each step's goal change
+    markers: list[list[list[Marker]]]  # [step][env]: the goal as shapes for videos (Task.markers)
     config: TaskTrainConfig
     controller: FrozenController
     character: Character
@@ -72,6 +74,7 @@ def task_rollouts(state: dict[str, Any], cfg: TaskEvalConfig, source: str = "che
     policy.eval()
     record: dict[str, list[Tensor]] = {k: [] for k in ("success", "goal_index", "task_obs", "fallen", *ALL_FIELDS)}
     task_env = env.task_env
+    markers: list[list[list[Marker]]] = []
 
     def on_control_step(info: dict[str, Any]) -> None:
         frame = task_env.env.sim.state()
@@ -79,6 +82,7 @@ def task_rollouts(state: dict[str, Any], cfg: TaskEvalConfig, source: str = "che
         record["goal_index"].append(info["goal_index"])
         record["task_obs"].append(info["final_task_obs"])
         record["fallen"].append(task_env.env.fallen(frame).clone())
+        markers.append(task_env.task.markers(frame))
         for f in ALL_FIELDS:
             record[f].append(getattr(frame, f).clone())
 
@@ -89,7 +93,7 @@ def task_rollouts(state: dict[str, Any], cfg: TaskEvalConfig, source: str = "che
     env.task_env.close()
     stacked = {k: torch.stack(v[: cfg.steps], dim=1) for k, v in record.items()}
     trajectory = Trajectory({f: stacked[f] for f in ALL_FIELDS}, torch.full((cfg.num_envs,), -1), task_env.dt, fallen=stacked["fallen"])
-    return TaskRollouts(trajectory, stacked["success"], stacked["goal_index"], stacked["task_obs"], train, controller, character)
+    return TaskRollouts(trajectory, stacked["success"], stacked["goal_index"], stacked["task_obs"], markers[: cfg.steps], train, controller, character)
 
 
 def success_metrics(success: Tensor, goal_index: Tensor, dt: float, min_segment_steps: int) -> dict[str, Any]:

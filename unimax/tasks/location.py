@@ -14,6 +14,7 @@ from typing import Any
 
 import torch
 
+from unimax.sim.markers import Marker
 from unimax.tasks.config import TaskConfig
 from unimax.tasks.geometry import facing_xy, to_heading_frame
 from unimax.tasks.rewards import velocity_toward_term
@@ -59,6 +60,11 @@ class LocationTask(Task):
     def distance(self, root_pos: Tensor) -> Tensor:
         """(N,) horizontal distance of each root to its target."""
         return (self.target - root_pos[:, :2]).norm(dim=-1)
+
+    def markers(self, frame: Any) -> list[list[Marker]]:
+        """The target as a flat disc of the success radius on the floor."""
+        r = float(self.cfg.location.success_radius)
+        return [[Marker("cylinder", (float(x), float(y), 0.01), (r, r, 0.01))] for x, y in self.target.tolist()]
 
     def step(self, frame: Any, prev_root_pos: Tensor) -> TaskStep:
         terms = location_terms(frame.root_pos, prev_root_pos, frame.root_rot, self.target, self.dt, self.cfg.location)

@@ -17,6 +17,7 @@ from typing import Any
 
 import torch
 
+from unimax.sim.markers import Marker
 from unimax.tasks.config import TaskConfig
 from unimax.tasks.geometry import facing_xy, to_heading_frame, unit_xy
 from unimax.tasks.task import Task, TaskStep
@@ -70,6 +71,14 @@ class SteeringTask(Task):
 
     def observe(self, root_pos: Tensor, root_rot: Tensor) -> Tensor:
         return torch.cat([to_heading_frame(root_rot, self.direction), self.speed.unsqueeze(-1), to_heading_frame(root_rot, self.facing)], dim=-1)
+
+    def markers(self, frame: Any) -> list[list[Marker]]:
+        """The commanded velocity as an arrow on the floor from the root: 1 m per m/s."""
+        out = []
+        for (x, y, _), (dx, dy), v in zip(frame.root_pos.tolist(), self.direction.tolist(), self.speed.tolist()):
+            length = max(0.2, v)
+            out.append([Marker("arrow", (x, y, 0.05), (0.04, 0.04, 0.0), end=(x + length * dx, y + length * dy, 0.05))])
+        return out
 
     def step(self, frame: Any, prev_root_pos: Tensor) -> TaskStep:
         c = self.cfg.steering

@@ -25,7 +25,8 @@ from typing import Any
 import torch
 
 from unimax import rotations as rot
-from unimax.sim.pillar import Pillar
+from unimax.sim.markers import Marker
+from unimax.sim.pillar import PILLAR_RGBA, Pillar
 from unimax.tasks.config import StrikeConfig, TaskConfig
 from unimax.tasks.geometry import unit_xy
 from unimax.tasks.rewards import velocity_toward_term
@@ -142,6 +143,11 @@ class StrikeTask(Task):
     def observe(self, root_pos: Tensor, root_rot: Tensor) -> Tensor:
         f = self.sim.state()  # the state the environment observes now (before or after its resets)
         return strike_observation(root_pos, root_rot, f.target_pos, f.target_rot, f.target_vel, f.target_ang_vel).to(self.device)
+
+    def markers(self, frame: Any) -> list[list[Marker]]:
+        """The pillar where the simulator has it (the render model holds the character alone)."""
+        half = tuple(0.5 * float(s) for s in self.cfg.strike.pillar_size)
+        return [[Marker("box", tuple(p), half, PILLAR_RGBA, quat_xyzw=tuple(q))] for p, q in zip(frame.target_pos.tolist(), frame.target_rot.tolist())]
 
     def step(self, frame: Any, prev_root_pos: Tensor) -> TaskStep:
         c = self.cfg.strike

@@ -20,6 +20,7 @@ from typing import Any
 
 import torch
 
+from unimax.sim.markers import Marker
 from unimax.sim.pillar import Pillar
 from unimax.tasks.config import TaskConfig
 
@@ -80,6 +81,10 @@ class Task:
 
     def _clear(self, ids: Tensor) -> None:
         """Forget per-episode memory of ``ids`` (e.g. a smoothed velocity) when their episodes start."""
+
+    def markers(self, frame: Any) -> list[list[Marker]]:
+        """Per environment, the goal as shapes to draw into a video of the state ``frame`` (none by default)."""
+        return [[] for _ in range(self.num_envs)]
 
     # ------------------------------------------------------------------ schedule
     def start_episodes(self, ids: Tensor, progress: Tensor, root_pos: Tensor, root_rot: Tensor) -> None:

@@ -50,6 +50,7 @@ from unimax.motion.check import qpos_trajectory  # noqa: E402
 from unimax.motion.clip import MotionClip  # noqa: E402
 from unimax.motion.manifest import load_motion_file  # noqa: E402
 from unimax.motion.motion_lib import MotionLib  # noqa: E402
+from unimax.sim.markers import Marker, add_to_scene  # noqa: E402
 
 VIDEO_SUFFIX = ".mp4"
 SHEET_SUFFIX = ".png"
@@ -122,13 +123,17 @@ def render_qpos_frames(
     width: int = 480,
     height: int = 360,
     camera: Camera | None = None,
+    markers: Sequence[Sequence[Marker]] | None = None,
 ) -> list[np.ndarray]:
-    """RGB frames (height, width, 3) uint8 of the character posed at each ``qpos`` row (T, nq)."""
+    """RGB frames (height, width, 3) uint8 of the character posed at each ``qpos`` row (T, nq),
+    with ``markers[t]`` (a task's goal, :mod:`unimax.sim.markers`) drawn into frame t."""
     qpos = np.asarray(qpos, dtype=np.float64)
     if qpos.ndim != 2 or qpos.shape[1] != character.model.nq:
         raise ValueError(f"qpos must have shape (T, {character.model.nq}) for {character.name!r}, got {qpos.shape}")
     if width < 1 or height < 1:
         raise ValueError(f"image size must be positive, got {width}x{height}")
+    if markers is not None and len(markers) != len(qpos):
+        raise ValueError(f"markers must hold one list per frame: {len(markers)} for {len(qpos)} frames")
     camera = camera or Camera()
     gl_backend()
     model = _render_model(character, width, height)
@@ -151,6 +156,8 @@ def render_qpos_frames(
             pelvis = data.xpos[root_body]
             cam.lookat[:] = (pelvis[0], pelvis[1], camera.lookat_height)
             renderer.update_scene(data, camera=cam)
+            if markers is not None:
+                add_to_scene(renderer.scene, markers[len(frames)])
             frames.append(renderer.render().copy())
     finally:
         renderer.close()  # explicit: its destructor can fail at interpreter shutdown

@@ -1,0 +1,98 @@
+"""An imitation reward for center-conditioned episodes: how close the character is to its clip's frame.
+
+Not the paper's reward. When an environment is conditioned on a clip's center u_m with
+motion-progress encoding, the policy is asked to perform clip m from a known time, so the
+frame it should be in is known: ``lib.state(m, t)``. This term rewards being near it, with
+DeepMimic's reward (Peng et al. 2018, Eq. 6–10, its weights and scales) written on the
+discriminator's per-frame observation (the same function of state for the dataset and the
+simulation, heading-invariant):
+
+    r_track = 0.65·exp(−2·e_pose) + 0.10·exp(−0.1·e_vel) + 0.15·exp(−40·e_key) + 0.10·exp(−10·e_root)
+
+with e_pose = ½ Σ_joints ‖Δ tan-norm‖² (≈ Σ θ², the squared joint-rotation angles), e_vel =
+Σ ‖Δ joint velocity‖², e_key = Σ_key bodies ‖Δ position in the heading frame‖² (m²), e_root =
+Δ height² + ½‖Δ root tan-norm‖² + 0.1·‖Δ root velocities‖². A sum of terms, not a product, so a
+policy that flails (velocities far off) is still paid for its pose. ``sharpness`` multiplies
+every scale (1 = DeepMimic's).
+
+It is paid only while t is inside the clip (after its end the progress encoding is void and the
+policy is no longer told where it should be) and never for vMF-conditioned environments, which
+keep the style reward alone. docs/EXPERIMENTS.md says why it exists: at CPU budgets the style
+reward alone teaches neither balance nor obedience to z fast enough.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from unimax.character.character import Character
+from unimax.envs.observations import discriminator_observation_from_state
+from unimax.motion.motion_lib import MotionLib
+
+# DeepMimic's (weight, scale) per term: pose, joint velocity, key bodies (its end effectors), root (its centre of mass)
+TERMS: dict[str, tuple[float, float]] = {"pose": (0.65, 2.0), "vel": (0.10, 0.1), "key": (0.15, 40.0), "root": (0.10, 10.0)}
+
+
+def dataset_frames(lib: MotionLib, character: Character) -> Tensor:
+    """(F, D) the discriminator frame of every frame of every clip."""
+    clips = torch.repeat_interleave(torch.arange(lib.num_clips), lib.num_frames)
+    index = torch.arange(int(lib.num_frames.sum())) - torch.repeat_interleave(lib.clip_start, lib.num_frames)
+    times = index.to(torch.float64) / lib.fps[clips]
+    return discriminator_observation_from_state(character, lib.state(clips, times)).to(torch.float32)
+
+
+def frame_layout(character: Character) -> dict[str, slice]:
+    """Where each part of a discriminator frame lies (the order of ``discriminator_observation``)."""
+    sizes = [("height", 1), ("root_rot", 6), ("root_vel", 3), ("root_ang_vel", 3), ("joints", 6 * len(character.joints)),
+             ("dof_vel", character.num_dofs), ("key", 3 * len(character.key_body_names))]
+    out, start = {}, 0
+    for name, size in sizes:
+        out[name] = slice(start, start + size)
+        start += size
+    return out
+
+
+def tracking_errors(character: Character, frames: Tensor, reference: Tensor) -> dict[str, Tensor]:
+    """(N,) squared errors e_pose, e_vel, e_key, e_root of frames against reference frames."""
+    parts = frame_layout(character)
+    width = parts["key"].stop
+    if frames.shape[-1] != width or reference.shape != frames.shape:
+        raise ValueError(f"frames must be (N, {width}) like the reference, got {tuple(frames.shape)} and {tuple(reference.shape)}")
+    sq = (frames - reference).square()
+
+    def total(name: str) -> Tensor:
+        return sq[:, parts[name]].sum(dim=-1)
+
+    return {
+        "pose": 0.5 * total("joints"),
+        "vel": total("dof_vel"),
+        "key": total("key"),
+        "root": total("height") + 0.5 * total("root_rot") + 0.1 * (total("root_vel") + total("root_ang_vel")),
+    }
+
+
+class TrackingReward:
+    """r_track for batches of (simulated frame, clip, motion time, conditioned on the center?)."""
+
+    def __init__(self, lib: MotionLib, character: Character, sharpness: float = 1.0) -> None:
+        if sharpness <= 0.0:
+            raise ValueError(f"tracking sharpness must be positive, got {sharpness}")
+        self.lib, self.character, self.sharpness = lib, character, float(sharpness)
+
+    def reference(self, clips: Tensor, times: Tensor) -> Tensor:
+        """(N, D) the clip's frame at each time (clamped into the clip)."""
+        t = torch.minimum(times.to(torch.float64).clamp(min=0.0), self.lib.durations[clips])
+        return discriminator_observation_from_state(self.character, self.lib.state(clips, t)).to(torch.float32)
+
+    def terms(self, frames: Tensor, clips: Tensor, times: Tensor) -> dict[str, Tensor]:
+        """(N,) each term's exp(−k·e), before weighting."""
+        errors = tracking_errors(self.character, frames, self.reference(clips.long(), times))
+        return {name: torch.exp(-self.sharpness * TERMS[name][1] * e) for name, e in errors.items()}
+
+    def __call__(self, frames: Tensor, clips: Tensor, times: Tensor, on_center: Tensor) -> Tensor:
+        """(N,) reward in [0, 1]: 0 for vMF-conditioned environments and after the clip's end."""
+        clips = clips.long()
+        paid = on_center.bool() & (times.to(torch.float64) <= self.lib.durations[clips])
+        reward = sum(TERMS[name][0] * term for name, term in self.terms(frames, clips, times).items())
+        return torch.where(paid, reward, torch.zeros_like(reward))
