@@ -122,3 +122,14 @@ def test_a_packed_model_gives_its_checkpoints_wall_time(tmp_path):
     ev2 = _write_eval(tmp_path / "ev2", {"m": {"checkpoint": str(model), "trained_samples": 5}})
     (entry2,), _ = load_entries([ev2])
     assert (entry2.samples, entry2.wall_s) == (5, None)
+
+
+def test_the_sampled_z_spread_is_each_methods_own_variety_condition(tmp_path):
+    """UniMax's vMF condition, CALM's encoded windows, C·ASE's sampled latents fill the same column."""
+    from unimax.eval.comparison import subject_entry
+
+    for condition in ("vmf", "encoded", "sampled"):
+        clips = {"RunForward": {"conditions": {condition: {"final_spread_m": 2.0}}}, "Dodgle_Right": {"conditions": {condition: {"final_spread_m": 1.0}}}}
+        entry = subject_entry("s", {"trained_samples": 1, "diversity": {"clips": clips}}, tmp_path, tmp_path)
+        assert entry.values["spread_vmf"] == pytest.approx(1.5), condition
+        assert entry.values["spread_center"] is None

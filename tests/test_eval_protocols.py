@@ -308,3 +308,15 @@ def test_survival_counts_falls_with_the_training_rule(lib, encoder_space):
     assert set(down["per_clip"]) == set(lib.clip_names)
     kinematic = run_survival(reference_subject("oracle", lib), lib, encoder_space, c, log=QUIET).metrics
     assert "skipped" in kinematic
+
+
+def test_trajectory_figure_draws_every_methods_condition(tmp_path):
+    """Fig. 5 panels for UniMax (center, vMF), CALM (encoded) and C·ASE (sampled) subjects alike."""
+    from unimax.eval.figures import plot_trajectories
+
+    paths = lambda *conds: {c: torch.randn(3, 8, 2) for c in conds} | {"reference": torch.randn(8, 2)}  # noqa: E731
+    subjects = {"unimax": paths("center", "vmf"), "calm": paths("encoded"), "case": paths("sampled")}
+    out = plot_trajectories(subjects, "RL_Avatar_RunForward_Motion", tmp_path / "paths.png")
+    assert out.is_file() and out.stat().st_size > 0
+    with pytest.raises(ValueError, match="no rollout paths"):
+        plot_trajectories({"x": {"reference": torch.randn(8, 2)}}, "clip", tmp_path / "none.png")

@@ -32,7 +32,7 @@ COLUMNS: list[tuple[str, str, str]] = [
     ("completeness_literal", "completeness (literal)", "fraction"),
     ("controllability", "controllability (mean per-clip)", "fraction"),
     ("spread_center", "diversity spread, z = u (m)", "m"),
-    ("spread_vmf", "diversity spread, z ~ vMF (m)", "m"),
+    ("spread_vmf", "diversity spread, sampled z (m)", "m"),  # UniMax z ~ vMF(u, κ); CALM z ~ E(m); C·ASE label + z on its sphere
 ]
 
 #: where each column lives in one subject's metrics (paths of keys)
@@ -86,6 +86,9 @@ def _number(x: Any) -> float | None:
     return float(x) if isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) else None
 
 
+VARIETY_CONDITIONS = ("vmf", "encoded", "sampled")  # UniMax, CALM, C·ASE: z drawn rather than the clip's center
+
+
 def mean_spread(subject: dict[str, Any], condition: str) -> float | None:
     """Final root spread (m) under ``condition`` (center or vmf), averaged over the diversity clips."""
     clips = _get(subject, ("diversity", "clips")) or {}
@@ -134,7 +137,8 @@ def subject_entry(name: str, subject: dict[str, Any], source: Path, base: Path) 
     """One subject of a metrics.json; checkpoint paths are tried as written, then relative to ``base``."""
     values = {key: _number(_get(subject, path)) for key, path in _PATHS.items()}
     values["spread_center"] = mean_spread(subject, "center")
-    values["spread_vmf"] = mean_spread(subject, "vmf")
+    # each method's own variety condition (unimax.eval.calm_skills / case_skills name theirs)
+    values["spread_vmf"] = next((v for v in (mean_spread(subject, c) for c in VARIETY_CONDITIONS) if v is not None), None)
     entry = Entry(name, str(source), values, samples=subject.get("trained_samples"))
     ctrl = subject.get("controllability")
     if isinstance(ctrl, dict) and "start" in ctrl:

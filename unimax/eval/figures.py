@@ -83,9 +83,16 @@ def plot_sensitivity(rows: dict[str, list[dict]], path: Path, title: str) -> Pat
 def plot_trajectories(paths: dict[str, dict[str, Tensor]], clip_name: str, path: Path) -> Path:
     """Paper Fig. 5: top view of the characters' root paths; rows = subjects, columns = conditions, reference dashed."""
     subjects = list(paths)
-    conds = [c for c in ("center", "vmf", "encoded") if any(c in paths[s] for s in subjects)]
+    titles = {
+        "center": "conditioned on u", "vmf": "conditioned on z ~ vMF(u, κ)", "encoded": "conditioned on z ~ E(m) (CALM)",
+        "sampled": "the clip's label, z on its sphere (C·ASE)",
+    }
+    # every method's conditions (unimax.eval.calm_skills / case_skills name theirs), the known ones in this order
+    present = {c for s in subjects for c in paths[s] if c != "reference"}
+    conds = [c for c in titles if c in present] + sorted(present - set(titles))
+    if not conds:
+        raise ValueError(f"no rollout paths to draw for {clip_name}: {subjects} hold only {sorted({c for s in subjects for c in paths[s]})}")
     fig, axes = plt.subplots(len(subjects), len(conds), figsize=(4.2 * len(conds), 4.0 * len(subjects)), squeeze=False)
-    titles = {"center": "conditioned on u", "vmf": "conditioned on z ~ vMF(u, κ)", "encoded": "conditioned on z ~ E(m) (CALM)"}
     for r, s in enumerate(subjects):
         for c, cond in enumerate(conds):
             ax = axes[r][c]
