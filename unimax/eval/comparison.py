@@ -50,7 +50,7 @@ _PATHS: dict[str, tuple[str, ...]] = {
 _PAPER_COLUMNS: dict[str, dict[str, str]] = {
     "UniMax": {"coverage_sphere": "UniMax (sphere)"},
     "CALM": {"coverage_sphere": "CALM (sphere)", "coverage_encoded": "CALM (encoded)"},
-    "C·ASE": {"coverage_encoded": "C·ASE"},
+    "C·ASE": {"coverage_sphere": "C·ASE"},  # random labels with random latents: what unimax.eval.case_skills calls sphere
     "UniMax w/o uniform centers": {"coverage_sphere": "UniMax w/o uniform centers"},
     "UniMax w/o Embedding Expansion": {"coverage_sphere": "UniMax w/o Embedding Expansion"},
 }
