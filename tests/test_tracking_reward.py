@@ -9,7 +9,8 @@ import torch
 
 from unimax.envs.character_env import CharacterEnv
 from unimax.envs.config import CharacterEnvConfig
-from unimax.learning.tracking import TERMS, TrackingReward, dataset_frames, frame_layout
+from unimax.envs.observations import discriminator_frame_layout
+from unimax.learning.tracking import TERMS, TrackingReward
 from unimax.learning.unimax_trainer import BUILTIN_MANIFEST, UniMaxTrainer
 from unimax.motion.motion_lib import MotionLib
 
@@ -45,9 +46,7 @@ def test_reward_is_deepmimics_weighted_sum_of_exponentials(warrior, builtin_lib)
     lib = builtin_lib
     track = TrackingReward(lib, warrior, sharpness=0.5)
     assert sum(w for w, _ in TERMS.values()) == pytest.approx(1.0)
-    frames = dataset_frames(lib, warrior)
-    assert frames.shape == (int(lib.num_frames.sum()), 140)
-    parts = frame_layout(warrior)
+    parts = discriminator_frame_layout(warrior)
     assert parts["key"].stop == 140 and parts["joints"].stop - parts["joints"].start == 6 * 13
     clips = torch.tensor([0, 1])
     times = torch.tensor([0.5, 1.0], dtype=torch.float64)

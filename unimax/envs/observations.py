@@ -92,6 +92,17 @@ def discriminator_observation(
     return torch.cat([root_pos[:, 2:3], root_rot_obs, local_vel, local_ang_vel, joint_obs, dof_vel, key_local.reshape(n, -1)], dim=-1)
 
 
+def discriminator_frame_layout(character: Character) -> dict[str, slice]:
+    """Where each part of a discriminator frame lies (the order :func:`discriminator_observation` writes)."""
+    sizes = [("height", 1), ("root_rot", 6), ("root_vel", 3), ("root_ang_vel", 3), ("joints", 6 * len(character.joints)),
+             ("dof_vel", character.num_dofs), ("key", 3 * len(character.key_body_names))]
+    out, start = {}, 0
+    for name, size in sizes:
+        out[name] = slice(start, start + size)
+        start += size
+    return out
+
+
 def discriminator_observation_from_state(character: Character, state) -> Tensor:
     """AMP observation of a :class:`~unimax.motion.motion_lib.MotionState`-like object."""
     keys = torch.tensor(character.key_body_indices, dtype=torch.long, device=state.body_pos.device)

@@ -27,35 +27,16 @@ import torch
 from torch import Tensor
 
 from unimax.character.character import Character
-from unimax.envs.observations import discriminator_observation_from_state
+from unimax.envs.observations import discriminator_frame_layout, discriminator_observation_from_state
 from unimax.motion.motion_lib import MotionLib
 
 # DeepMimic's (weight, scale) per term: pose, joint velocity, key bodies (its end effectors), root (its centre of mass)
 TERMS: dict[str, tuple[float, float]] = {"pose": (0.65, 2.0), "vel": (0.10, 0.1), "key": (0.15, 40.0), "root": (0.10, 10.0)}
 
 
-def dataset_frames(lib: MotionLib, character: Character) -> Tensor:
-    """(F, D) the discriminator frame of every frame of every clip."""
-    clips = torch.repeat_interleave(torch.arange(lib.num_clips), lib.num_frames)
-    index = torch.arange(int(lib.num_frames.sum())) - torch.repeat_interleave(lib.clip_start, lib.num_frames)
-    times = index.to(torch.float64) / lib.fps[clips]
-    return discriminator_observation_from_state(character, lib.state(clips, times)).to(torch.float32)
-
-
-def frame_layout(character: Character) -> dict[str, slice]:
-    """Where each part of a discriminator frame lies (the order of ``discriminator_observation``)."""
-    sizes = [("height", 1), ("root_rot", 6), ("root_vel", 3), ("root_ang_vel", 3), ("joints", 6 * len(character.joints)),
-             ("dof_vel", character.num_dofs), ("key", 3 * len(character.key_body_names))]
-    out, start = {}, 0
-    for name, size in sizes:
-        out[name] = slice(start, start + size)
-        start += size
-    return out
-
-
 def tracking_errors(character: Character, frames: Tensor, reference: Tensor) -> dict[str, Tensor]:
     """(N,) squared errors e_pose, e_vel, e_key, e_root of frames against reference frames."""
-    parts = frame_layout(character)
+    parts = discriminator_frame_layout(character)
     width = parts["key"].stop
     if frames.shape[-1] != width or reference.shape != frames.shape:
         raise ValueError(f"frames must be (N, {width}) like the reference, got {tuple(frames.shape)} and {tuple(reference.shape)}")
