@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import types
 from pathlib import Path
@@ -153,6 +154,26 @@ def test_the_frozen_controller_normalizes_z_and_receives_no_gradient(tiny_llc, w
     assert stats["grad_norm"] > 0  # ω did learn
     assert all(p.grad is None for p in llc.net.parameters())
     assert all(torch.equal(before[k], v) for k, v in llc.net.state_dict().items())
+
+
+def test_the_first_z_depends_on_the_state_more_than_on_the_exploration_noise(warrior):
+    """At init the mean of z̄ must outweigh its Gaussian noise, or z = z̄/‖z̄‖ is a fresh random
+    direction every k steps whatever the observation (the low-level actors' 0.01 gain gives that)."""
+    from unimax.tasks.config import HighLevelNetworkConfig
+    from unimax.tasks.trainer import build_task_policy
+
+    from unimax.envs.observations import policy_observation_size
+
+    torch.manual_seed(0)
+    net = HighLevelNetworkConfig(actor_hidden=[256, 128], critic_hidden=[16])  # cpu-task's actor
+    obs_dim = policy_observation_size(warrior) + 2  # the location task's observation
+    omega = build_task_policy(net, obs_dim, 64)
+    mean = omega.act(torch.randn(256, obs_dim), deterministic=True).actions  # normalized observations
+    noise_norm = math.exp(net.log_std) * math.sqrt(64)  # E‖ε‖ ≈ σ√d for ε ~ N(0, σ²I)
+    assert mean.norm(dim=-1).median() > 1.5 * noise_norm
+    assert mean.abs().max() < 1.5  # and not far outside the bound loss's [-1, 1]
+    quiet = build_task_policy(dataclasses.replace(net, actor_out_gain=0.01), obs_dim, 64)
+    assert quiet.act(torch.randn(256, obs_dim), deterministic=True).actions.norm(dim=-1).median() < 0.2 * noise_norm
 
 
 def _task_env(warrior, task_cfg: TaskConfig, episode_length: int = 300, n: int = 2):

@@ -44,3 +44,4 @@ networks:
   critic_hidden: [256, 128]
   log_std: -2.3         # ASE: fixed sigma exp(-2.3) on z̄
   learn_log_std: false
+  actor_out_gain: 0.2    # z̄'s first means of norm ~1.6 against noise of norm 0.8: z follows the state from the start

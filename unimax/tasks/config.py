@@ -111,6 +111,12 @@ class HighLevelNetworkConfig:
     log_std: float = -2.3  # ASE: fixed sigma exp(-2.3) on z̄
     learn_log_std: bool = False
     normalize_values: bool = True
+    # Scale of the actor's last layer at init. The low-level default (0.01) would start z̄'s mean at
+    # norm ~0.07 under noise of norm exp(-2.3)·√64 ≈ 0.8, so z = z̄/‖z̄‖ would begin as fresh noise every
+    # k steps whatever the state; at 0.2 the mean's norm starts at ~1.6 (components ~0.2, inside the
+    # bound loss's [-1, 1]), so the first z already depends on the observation (ASE: tanh of a
+    # default-initialized layer, of similar size).
+    actor_out_gain: float = 0.2
 
 
 @dataclass

@@ -47,7 +47,7 @@ class TaskRollouts:
     success: Tensor  # (N, T) bool
     goal_index: Tensor  # (N, T) long: which goal of its rollout the step pursued
     task_obs: Tensor  # (N, T, G): the goal in the heading frame, before each step's goal change
-    markers: list[list[list[Marker]]]  # [step][env]: the goal as shapes for videos (Task.markers)
+    markers: list[list[list[Marker]]]  # [step][env < video_envs]: the goal as shapes for videos (Task.markers)
     config: TaskTrainConfig
     controller: FrozenController
     character: Character
@@ -82,7 +82,8 @@ def task_rollouts(state: dict[str, Any], cfg: TaskEvalConfig, source: str = "che
         record["goal_index"].append(info["goal_index"])
         record["task_obs"].append(info["final_task_obs"])
         record["fallen"].append(task_env.env.fallen(frame).clone())
-        markers.append(task_env.task.markers(frame))
+        if cfg.video_envs > 0:  # shapes only for the rollouts a video draws: thousands of objects a step otherwise
+            markers.append(task_env.task.markers(frame)[: cfg.video_envs])
         for f in ALL_FIELDS:
             record[f].append(getattr(frame, f).clone())
 

@@ -44,6 +44,7 @@ def build_task_policy(net: HighLevelNetworkConfig, obs_dim: int, latent_dim: int
     return ActorCritic(
         obs_dim, latent_dim, latent_dim=0, actor_hidden=net.actor_hidden, critic_hidden=net.critic_hidden, activation=net.activation,
         log_std_init=net.log_std, learn_log_std=net.learn_log_std, normalize_values=net.normalize_values,
+        actor_out_gain=net.actor_out_gain,
     )
 
 
