@@ -171,6 +171,11 @@ def test_controllability_and_uniformity_with_an_encoder(lib, encoder_space):
     # zero actions ignore z: every clip's rollout is the same collapse, so the mean per-clip accuracy
     # is about chance whatever the clips' window counts (the window accuracy is not)
     assert zero.metrics["balanced_accuracy"] <= 1 / n + 0.05
+    # falls split out: the replayed dataset never falls; the limp character is down in its windows
+    assert oracle.metrics["windows_fallen"] == 0 and oracle.metrics["accuracy_upright"] == pytest.approx(oracle.metrics["accuracy"])
+    assert oracle.metrics["balanced_accuracy_upright"] == pytest.approx(oracle.metrics["balanced_accuracy"])
+    assert zero.metrics["windows_fallen"] == zero.metrics["windows"] and zero.metrics["accuracy_upright"] is None
+    assert zero.metrics["clips_without_upright_windows"] == n
     u = run_uniformity(encoder_space, c.uniformity, log=QUIET).metrics
     assert u["uniformity"]["n"] == lib.num_clips
     assert sum(u["uniformity_all"]["counts"]) == 100 * lib.num_clips

@@ -111,6 +111,14 @@ def run_controllability(
     # like the longest clip beats 1/n on the window accuracy; the mean of per-clip accuracies does not.
     scored = confusion.sum(1) > 0
     balanced = float(torch.tensor(per_clip, dtype=torch.float64)[scored].mean()) if bool(scored.any()) else float("nan")
+    # Is a miss a wrong skill or a fall? Windows holding a fallen frame (the environment's fall
+    # rule), split out: the judge labels a character on the floor as whatever clip it resembles.
+    down = traj.fallen[:, idx].any(dim=2).reshape(-1) if traj.fallen is not None else torch.zeros_like(valid)
+    upright = primary & ~down
+    upright_confusion = torch.zeros(n, n, dtype=torch.long)
+    upright_confusion.index_put_((labels[upright], pred[upright]), torch.ones(int(upright.sum()), dtype=torch.long), accumulate=True)
+    upright_scored = upright_confusion.sum(1) > 0
+    upright_per_clip = upright_confusion.diag().double() / upright_confusion.sum(1).clamp_min(1).double()
     metrics = {
         "steps": steps,
         "windows_per_clip": k,
@@ -128,6 +136,10 @@ def run_controllability(
         "per_clip": {name: acc for name, acc in zip(motion_lib.clip_names, per_clip)},
         "clips_never_recognized": int(sum(1 for a in per_clip if a == 0.0)),
         "windows_dropped_after_failures": int((~valid).sum()),
+        "windows_fallen": int((primary & down).sum()),  # first-performance windows holding a fallen frame
+        "accuracy_upright": float((pred[upright] == labels[upright]).double().mean()) if bool(upright.any()) else None,
+        "balanced_accuracy_upright": float(upright_per_clip[upright_scored].mean()) if bool(upright_scored.any()) else None,
+        "clips_without_upright_windows": int((~upright_scored).sum()),
         "sim_failures": failures[0],
         "rollouts_with_failures": failures[1],
     }

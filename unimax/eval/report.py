@@ -289,6 +289,12 @@ def format_report(metrics: dict) -> str:
                     f"excluding duplicates {_pct(ctl['accuracy_excl_duplicates'])}; duplicates merged {_pct(ctl['accuracy_duplicates_merged'])}; clips never recognized {ctl['clips_never_recognized']}; "
                     f"windows of later repetitions: {_pct(ctl['accuracy_repeats'])} of {ctl['windows_repeats']}; windows dropped after simulation failures: {ctl['windows_dropped_after_failures']}"
                 )
+                if "windows_fallen" in ctl:
+                    lines.append(
+                        f"- falls: {ctl['windows_fallen']} of {ctl['windows']} first-performance windows hold a fallen frame; on the upright ones "
+                        f"window accuracy {_pct(ctl['accuracy_upright'])}, mean per-clip {_pct(ctl['balanced_accuracy_upright'])} "
+                        f"({ctl['clips_without_upright_windows']} clip(s) without an upright window)"
+                    )
         surv = m.get("survival")
         if surv:
             lines.append("### Survival")
