@@ -24,6 +24,8 @@ from unimax.eval.rollout import StartSpec, make_eval_env, rollout
 from unimax.eval.subjects import SkillSpace, reference_subject
 from unimax.eval.uniformity import run_uniformity
 
+from conftest import SS12_MODEL
+
 BUILTIN = "unimax/motion/builtin/manifest.yaml"
 QUIET = lambda line: None  # noqa: E731
 
@@ -325,3 +327,19 @@ def test_trajectory_figure_draws_every_methods_condition(tmp_path):
     assert out.is_file() and out.stat().st_size > 0
     with pytest.raises(ValueError, match="no rollout paths"):
         plot_trajectories({"x": {"reference": torch.randn(8, 2)}}, "clip", tmp_path / "none.png")
+
+
+@pytest.mark.skipif(not (SS12_MODEL / "checkpoint.pt").is_file(), reason="needs models/ss12 (a committed checkpoint)")
+def test_eval_takes_the_character_from_the_checkpoints(tmp_path):
+    """`unimax eval` of a humanoid run needs no --set character=; mixed characters are refused by name."""
+    from unimax.eval.loading import checkpoints_character
+    from unimax.learning.checkpoint import load_checkpoint, save_checkpoint
+
+    state = load_checkpoint(SS12_MODEL / "checkpoint.pt")
+    humanoid = tmp_path / "humanoid.pt"
+    save_checkpoint(humanoid, {**state, "character": "humanoid"})
+    assert checkpoints_character([str(SS12_MODEL)]) == "warrior"
+    assert checkpoints_character([str(humanoid), "oracle"]) == "humanoid"
+    assert checkpoints_character(["oracle"]) == ""  # reference policies alone: the dataset's default (warrior)
+    with pytest.raises(ValueError, match="different characters"):
+        checkpoints_character([str(SS12_MODEL), str(humanoid)])

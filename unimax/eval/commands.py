@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -64,10 +65,12 @@ def build_config(args: argparse.Namespace) -> EvalConfig:
 
 
 def run_eval(args: argparse.Namespace) -> int:
-    from unimax.eval.loading import load_motions, load_skill_space, load_subject
+    from unimax.eval.loading import checkpoints_character, load_motions, load_skill_space, load_subject
     from unimax.eval.report import evaluate, summary_rows, text_table, write_report
 
     cfg = build_config(args)
+    if not cfg.character:  # the checkpoints' own character, so a humanoid run needs no --set character=
+        cfg = dataclasses.replace(cfg, character=checkpoints_character(args.checkpoints))
     protocols = parse_protocols(args.protocol)
     log = (lambda line: None) if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     lib = load_motions(cfg)

@@ -118,7 +118,7 @@ class EvalConfig:
     # the reference dataset: a path or a name (unimax.data.sources; "" = the built-in clips); by
     # default the paper's Sword&Shield set, fetched with `unimax data fetch ase-sword-shield`
     motions: str = "ase-sword-shield"
-    character: str = "warrior"  # built-in name or MJCF path
+    character: str = ""  # built-in name or MJCF path; "" = the evaluated checkpoints' own (warrior for reference policies)
     encoder: str = ""  # Stage-1 artifact (encoder.pt or its run folder); a checkpoint may name its own
     embedding_dim: int = 64  # used when there is no encoder (reference policies ignore z)
     sim_threads: int = 0  # mujoco.batch worker threads (0: all CPUs)

@@ -33,7 +33,15 @@ def load_motions(cfg: EvalConfig):
     from unimax.data.sources import resolve_motion_source
     from unimax.motion.motion_lib import MotionLib
 
-    return MotionLib.from_path(resolve_motion_source(cfg.motions), load_character(cfg.character))
+    return MotionLib.from_path(resolve_motion_source(cfg.motions), load_character(cfg.character or "warrior"))
+
+
+def checkpoints_character(specs: list[str]) -> str:
+    """The character the checkpoints among ``specs`` were trained on ("" for reference policies alone)."""
+    names = {spec: read_checkpoint(spec).get("character", "warrior") for spec in specs if spec not in REFERENCE_SUBJECTS}
+    if len(set(names.values())) > 1:
+        raise ValueError(f"the checkpoints were trained on different characters ({', '.join(f'{k}: {v}' for k, v in names.items())}); evaluate them separately")
+    return next(iter(names.values()), "")
 
 
 def read_checkpoint(spec: str) -> dict:
