@@ -182,12 +182,14 @@ def test_hybrid_starts_mix_reference_and_default(warrior, sword_shield_lib):
     assert given_none.motion_lib.clip_names == [e.path.stem for e in read_manifest(MANIFEST_PATH)]
 
 
-def test_blown_up_simulation_truncates_its_episode_only(warrior):
+def test_blown_up_simulation_terminates_its_episode_only(warrior):
+    """A blow-up ends the episode like a fall (terminated, nothing to bootstrap from): its terminal
+    observation is the standing fallback pose the backend reset it to, worth a fresh start."""
     env = make(warrior, num_envs=3)
     env.sim.set_state(torch.tensor([2]), dof_vel=torch.full((1, warrior.num_dofs), 1e7))
     obs, _, term, trunc, info = env.step(torch.zeros(3, env.num_actions))
     assert info["sim_failed"].tolist() == [False, False, True]
-    assert trunc.tolist() == [False, False, True] and not term.any()
+    assert term.tolist() == [False, False, True] and not trunc.any()
     assert env.sim.num_failures == 1 and torch.isfinite(obs).all()
     obs, _, term, trunc, info = env.step(torch.zeros(3, env.num_actions))
     assert not info["sim_failed"].any() and torch.isfinite(obs).all()

@@ -229,9 +229,13 @@ class CharacterEnv:
         """Advance one control step; finished environments are reset before returning.
 
         Returns ``(obs, reward, terminated, truncated, info)``: ``obs`` (N, obs_size)
-        after the resets; ``terminated`` = early termination (a fall); ``truncated`` =
-        the episode reached ``episode_length`` steps or its simulation failed (and was
-        reset). ``info`` holds the pre-reset values of this step:
+        after the resets; ``terminated`` = early termination (a fall) or a simulation
+        that failed (and was reset); ``truncated`` = the episode reached
+        ``episode_length`` steps. A failure terminates rather than truncates: the backend
+        has already put that simulation back into its standing fallback pose, so a
+        learner bootstrapping from the terminal observation would value a blow-up like a
+        fresh standing start, and be paid for blowing up the simulation instead of falling.
+        ``info`` holds the pre-reset values of this step:
 
         - ``final_obs`` (N, obs_size): observations before the resets;
         - ``disc_obs`` (N, H, D): discriminator histories, newest frame first, ending in
@@ -249,8 +253,8 @@ class CharacterEnv:
         failed = self.sim.step(self.substeps)
         self.progress += 1
         frame = self.sim.state()
-        terminated = self._compute_terminated(frame) & ~failed
-        truncated = (self.progress >= self.cfg.episode_length) | failed
+        terminated = self._compute_terminated(frame) | failed
+        truncated = (self.progress >= self.cfg.episode_length) & ~terminated
         reward = self.compute_reward(frame, a)
         info: dict[str, Any] = {
             "clip_ids": self.clip_ids.clone(),

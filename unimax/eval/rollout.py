@@ -223,7 +223,7 @@ def rollout(
         action = policy(obs, zz, clock)
         obs, _, _, truncated, info = env.step(action)
         failed[:, t] = info["sim_failed"].cpu()
-        if bool((truncated & ~info["sim_failed"]).any()):
+        if bool(truncated.any()):
             raise RuntimeError("the environment truncated an episode inside the rollout")
         frame = env.sim.state()
         fallen[:, t] = env.fallen(frame).cpu()
