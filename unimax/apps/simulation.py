@@ -232,10 +232,9 @@ class PlayWorld:
     # ------------------------------------------------------------------ setup
     def _make_env(self, state: dict, threads: int, seed: int):
         from unimax.envs.character_env import CharacterEnv
-        from unimax.envs.config import CharacterEnvConfig
+        from unimax.envs.config import CharacterEnvConfig, trained_env_settings
 
-        trained = state.get("config", {}).get("env", {})
-        keep = {k: trained[k] for k in ("sim_hz", "control_hz", "termination_height", "termination_rule", "state_limit") if k in trained}
+        keep = trained_env_settings(state)
         cfg = CharacterEnvConfig(
             character=self.character.name, backend="mujoco", num_envs=1, threads=int(threads), episode_length=10**9, init_mode="default",
             early_termination=False, disc_history=1, compile_observations=False, seed=int(seed), **keep,

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 from unimax.config import ConfigError
 from unimax.sim import Backend
@@ -70,3 +70,14 @@ class CharacterEnvConfig:
     def substeps(self) -> int:
         """Physics steps per control step."""
         return int(round(self.sim_hz / self.control_hz))
+
+
+# What a controller was trained under that anything simulating it later must keep: its physics
+# (rate, blow-up limit) and the fall rule its survival is judged by. A checkpoint's config["env"].
+TRAINED_ENV_KEYS = ("sim_hz", "control_hz", "termination_height", "termination_rule", "state_limit")
+
+
+def trained_env_settings(state: dict[str, Any]) -> dict[str, Any]:
+    """The :data:`TRAINED_ENV_KEYS` a checkpoint ``state`` was trained under (keys it lacks keep today's defaults)."""
+    trained = state.get("config", {}).get("env", {})
+    return {k: trained[k] for k in TRAINED_ENV_KEYS if k in trained}

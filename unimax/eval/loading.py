@@ -19,6 +19,7 @@ from pathlib import Path
 import torch
 
 from unimax.character import load_character
+from unimax.envs.config import trained_env_settings
 from unimax.eval.config import EvalConfig
 from unimax.learning.checkpoint import read_trainer_checkpoint, trainer_checkpoint_file
 from unimax.learning.unimax_config import METHOD_NAMES
@@ -188,7 +189,7 @@ def load_subject(spec: str, motion_lib, space: SkillSpace, cfg: EvalConfig) -> S
     if policy.method != space.method:
         raise ValueError(f"{spec}: a {method} checkpoint cannot be evaluated in a {space.method} skill space (load the space from this checkpoint)")
     desc = f"{method} checkpoint {spec} ({state.get('samples', 0):,} samples, iteration {state.get('iteration', 0)})"
-    subject = PolicySubject(checkpoint_name(spec), policy, motion_lib.character, motion_lib, desc, cfg.sim_threads, cfg.seed)
+    subject = PolicySubject(checkpoint_name(spec), policy, motion_lib.character, motion_lib, desc, cfg.sim_threads, cfg.seed, trained_env_settings(state))
     subject.trained_samples = int(state.get("samples", 0))
     subject.checkpoint = str(spec)
     return subject

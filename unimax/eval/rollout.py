@@ -145,8 +145,10 @@ class Trajectory:
         return types.SimpleNamespace(**{k: v[sel].reshape((-1,) + tuple(v.shape[2:])) for k, v in self.fields.items()})
 
 
-def make_eval_env(character, motion_lib, num_envs: int, steps: int, threads: int = 0, seed: int = 0, backend: str = "mujoco"):
-    """A CharacterEnv that never ends an episode before ``steps`` control steps (no early termination)."""
+def make_eval_env(character, motion_lib, num_envs: int, steps: int, threads: int = 0, seed: int = 0, backend: str = "mujoco", **trained):
+    """A CharacterEnv that never ends an episode before ``steps`` control steps (no early termination).
+
+    ``trained``: the settings a controller was trained under (``trained_env_settings``), e.g. its physics rate."""
     from unimax.envs.character_env import CharacterEnv
     from unimax.envs.config import CharacterEnvConfig
 
@@ -159,6 +161,7 @@ def make_eval_env(character, motion_lib, num_envs: int, steps: int, threads: int
         init_mode="default",
         early_termination=False,
         seed=int(seed),
+        **trained,
     )
     return CharacterEnv(cfg, motion_lib=motion_lib, character=character)
 

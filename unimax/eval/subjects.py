@@ -70,8 +70,11 @@ class StillSubject:
 class PolicySubject:
     """A low-level policy simulated in a fresh evaluation environment per request."""
 
-    def __init__(self, name: str, policy: Policy, character, motion_lib, description: str = "", sim_threads: int = 0, seed: int = 0) -> None:
+    def __init__(
+        self, name: str, policy: Policy, character, motion_lib, description: str = "", sim_threads: int = 0, seed: int = 0, env_settings: dict | None = None
+    ) -> None:
         self.name = name
+        self.env_settings = dict(env_settings or {})  # what the policy was trained under (trained_env_settings): physics rate, fall rule
         self.about = description  # what the policy is; `description` adds how it acts
         self.policy = policy
         self.character = character
@@ -90,10 +93,10 @@ class PolicySubject:
         """The same policy acting with actions drawn from its Gaussian (its own std), as in training."""
         policy = copy.copy(self.policy)
         policy.deterministic = False
-        return PolicySubject(self.name, policy, self.character, self.motion_lib, self.about, self.sim_threads, self.seed)
+        return PolicySubject(self.name, policy, self.character, self.motion_lib, self.about, self.sim_threads, self.seed, self.env_settings)
 
     def generate(self, z: Tensor, start: StartSpec, steps: int, use_progress: Tensor | None = None, record: tuple[str, ...] = COMPACT_FIELDS) -> Trajectory:
-        env = make_eval_env(self.character, self.motion_lib, z.shape[0], steps, threads=self.sim_threads, seed=self.seed)
+        env = make_eval_env(self.character, self.motion_lib, z.shape[0], steps, threads=self.sim_threads, seed=self.seed, **self.env_settings)
         try:
             return rollout(env, self.policy, z, steps, start, use_progress=use_progress, record=record)
         finally:

@@ -25,6 +25,7 @@ import numpy as np
 import torch
 
 from unimax.atomic import atomic_path
+from unimax.envs.config import trained_env_settings
 from unimax.eval.rollout import ALL_FIELDS, SkillClock, StartSpec, make_eval_env, rollout
 from unimax.export.onnx_export import ExportSource
 from unimax.export.runtime import OnnxNetwork, load_sidecar, mark_label, time_marks
@@ -68,7 +69,7 @@ class RecordingPolicy:
 def _rollout(src: ExportSource, policy, start: StartSpec, steps: int, threads: int, progress: torch.Tensor):
     """One torch rollout, one character per clip, each asked for its center."""
     centers = src.state["centers"].to(torch.float32)
-    env = make_eval_env(src.character, src.motion_lib, centers.shape[0], steps, threads=threads)
+    env = make_eval_env(src.character, src.motion_lib, centers.shape[0], steps, threads=threads, **trained_env_settings(src.state))
     try:
         return rollout(env, policy, centers, steps, start, use_progress=progress, record=ALL_FIELDS)
     finally:

@@ -21,6 +21,10 @@ checkpoint_every: 50
 snapshot_every: 100
 env:
   character: humanoid
+  # 150 Hz physics (5 substeps), not 120: at 120 Hz the explicit PD stiffness on the lightest joints
+  # is near the integrator's stability limit, and random actions from the clips' first frames blow up
+  # 55% of 5-s rollouts (0% at 150 Hz; ASE's own MJCF uses 180 Hz); docs/EXPERIMENTS.md
+  sim_hz: 150.0
   num_envs: 1024
   threads: 2
   episode_length: 300
