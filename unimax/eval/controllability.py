@@ -45,6 +45,24 @@ def window_starts(steps: int, window_frames: int, warmup: int, stride: int) -> T
     return torch.arange(warmup, steps - window_frames + 1, stride)
 
 
+def confusion_matrix(labels: Tensor, pred: Tensor, keep: Tensor, n: int) -> Tensor:
+    """(n, n) counts of the windows in ``keep``: row = the clip asked for, column = the clip judged."""
+    confusion = torch.zeros(n, n, dtype=torch.long)
+    confusion.index_put_((labels[keep], pred[keep]), torch.ones(int(keep.sum()), dtype=torch.long), accumulate=True)
+    return confusion
+
+
+def per_clip_accuracy(confusion: Tensor) -> tuple[Tensor, Tensor, float]:
+    """Each clip's window accuracy (n,), which clips had windows (n,), and the mean over those (NaN if none).
+
+    Clips have unequal window counts (a 4-s clip has 7x a 2-s one), so a policy that always looks
+    like the longest clip beats 1/n on the window accuracy; the mean of per-clip accuracies does not."""
+    counts = confusion.sum(1)
+    accuracy = confusion.diag().double() / counts.clamp_min(1).double()
+    scored = counts > 0
+    return accuracy, scored, float(accuracy[scored].mean()) if bool(scored.any()) else float("nan")
+
+
 def first_performance(starts: Tensor, durations: Tensor, window_frames: int, fps: float, warmup: int) -> Tensor:
     """(n, K) bool: window k of clip i ends within the clip's first performance, max(L_i, 2 s) after the warm-up.
 
@@ -102,23 +120,16 @@ def run_controllability(
     if bool(valid.any()):
         pred[valid] = torch.cat([art.predict(x) for x in flat[valid].split(2048)])
     primary = valid & first
-    confusion = torch.zeros(n, n, dtype=torch.long)
-    confusion.index_put_((labels[primary], pred[primary]), torch.ones(int(primary.sum()), dtype=torch.long), accumulate=True)
+    confusion = confusion_matrix(labels, pred, primary, n)
     breakdown = diag.accuracy_breakdown(pred[primary], labels[primary], n, art.duplicate_groups)
     repeats = valid & ~first
-    per_clip = (confusion.diag().double() / confusion.sum(1).clamp_min(1).double()).tolist()
-    # Clips have unequal window counts (a 4-s clip has 7x a 2-s one), so a policy that always looks
-    # like the longest clip beats 1/n on the window accuracy; the mean of per-clip accuracies does not.
-    scored = confusion.sum(1) > 0
-    balanced = float(torch.tensor(per_clip, dtype=torch.float64)[scored].mean()) if bool(scored.any()) else float("nan")
+    clip_accuracy, _, balanced = per_clip_accuracy(confusion)
+    per_clip = clip_accuracy.tolist()
     # Is a miss a wrong skill or a fall? Windows holding a fallen frame (the environment's fall
     # rule), split out: the judge labels a character on the floor as whatever clip it resembles.
     down = traj.fallen[:, idx].any(dim=2).reshape(-1) if traj.fallen is not None else torch.zeros_like(valid)
     upright = primary & ~down
-    upright_confusion = torch.zeros(n, n, dtype=torch.long)
-    upright_confusion.index_put_((labels[upright], pred[upright]), torch.ones(int(upright.sum()), dtype=torch.long), accumulate=True)
-    upright_scored = upright_confusion.sum(1) > 0
-    upright_per_clip = upright_confusion.diag().double() / upright_confusion.sum(1).clamp_min(1).double()
+    _, upright_scored, upright_balanced = per_clip_accuracy(confusion_matrix(labels, pred, upright, n))
     metrics = {
         "steps": steps,
         "windows_per_clip": k,
@@ -138,7 +149,7 @@ def run_controllability(
         "windows_dropped_after_failures": int((~valid).sum()),
         "windows_fallen": int((primary & down).sum()),  # first-performance windows holding a fallen frame
         "accuracy_upright": float((pred[upright] == labels[upright]).double().mean()) if bool(upright.any()) else None,
-        "balanced_accuracy_upright": float(upright_per_clip[upright_scored].mean()) if bool(upright_scored.any()) else None,
+        "balanced_accuracy_upright": upright_balanced if bool(upright_scored.any()) else None,
         "clips_without_upright_windows": int((~upright_scored).sum()),
         "sim_failures": failures[0],
         "rollouts_with_failures": failures[1],

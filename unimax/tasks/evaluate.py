@@ -83,7 +83,7 @@ def task_rollouts(state: dict[str, Any], cfg: TaskEvalConfig, source: str = "che
         record["task_obs"].append(info["final_task_obs"])
         record["fallen"].append(task_env.env.fallen(frame).clone())
         if cfg.video_envs > 0:  # shapes only for the rollouts a video draws: thousands of objects a step otherwise
-            markers.append(task_env.task.markers(frame)[: cfg.video_envs])
+            markers.append(task_env.task.markers(frame, cfg.video_envs))
         for f in ALL_FIELDS:
             record[f].append(getattr(frame, f).clone())
 

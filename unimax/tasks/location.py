@@ -61,10 +61,10 @@ class LocationTask(Task):
         """(N,) horizontal distance of each root to its target."""
         return (self.target - root_pos[:, :2]).norm(dim=-1)
 
-    def markers(self, frame: Any) -> list[list[Marker]]:
+    def markers(self, frame: Any, count: int | None = None) -> list[list[Marker]]:
         """The target as a flat disc of the success radius on the floor."""
         r = float(self.cfg.location.success_radius)
-        return [[Marker("cylinder", (float(x), float(y), 0.01), (r, r, 0.01))] for x, y in self.target.tolist()]
+        return [[Marker("cylinder", (float(x), float(y), 0.01), (r, r, 0.01))] for x, y in self.target[:count].tolist()]
 
     def step(self, frame: Any, prev_root_pos: Tensor) -> TaskStep:
         terms = location_terms(frame.root_pos, prev_root_pos, frame.root_rot, self.target, self.dt, self.cfg.location)

@@ -72,10 +72,10 @@ class SteeringTask(Task):
     def observe(self, root_pos: Tensor, root_rot: Tensor) -> Tensor:
         return torch.cat([to_heading_frame(root_rot, self.direction), self.speed.unsqueeze(-1), to_heading_frame(root_rot, self.facing)], dim=-1)
 
-    def markers(self, frame: Any) -> list[list[Marker]]:
+    def markers(self, frame: Any, count: int | None = None) -> list[list[Marker]]:
         """The commanded velocity as an arrow on the floor from the root: 1 m per m/s."""
         out = []
-        for (x, y, _), (dx, dy), v in zip(frame.root_pos.tolist(), self.direction.tolist(), self.speed.tolist()):
+        for (x, y, _), (dx, dy), v in zip(frame.root_pos[:count].tolist(), self.direction[:count].tolist(), self.speed[:count].tolist()):
             length = max(0.2, v)
             out.append([Marker("arrow", (x, y, 0.05), (0.04, 0.04, 0.0), end=(x + length * dx, y + length * dy, 0.05))])
         return out

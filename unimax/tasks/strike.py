@@ -144,10 +144,10 @@ class StrikeTask(Task):
         f = self.sim.state()  # the state the environment observes now (before or after its resets)
         return strike_observation(root_pos, root_rot, f.target_pos, f.target_rot, f.target_vel, f.target_ang_vel).to(self.device)
 
-    def markers(self, frame: Any) -> list[list[Marker]]:
+    def markers(self, frame: Any, count: int | None = None) -> list[list[Marker]]:
         """The pillar where the simulator has it (the render model holds the character alone)."""
         half = tuple(0.5 * float(s) for s in self.cfg.strike.pillar_size)
-        return [[Marker("box", tuple(p), half, PILLAR_RGBA, quat_xyzw=tuple(q))] for p, q in zip(frame.target_pos.tolist(), frame.target_rot.tolist())]
+        return [[Marker("box", tuple(p), half, PILLAR_RGBA, quat_xyzw=tuple(q))] for p, q in zip(frame.target_pos[:count].tolist(), frame.target_rot[:count].tolist())]
 
     def step(self, frame: Any, prev_root_pos: Tensor) -> TaskStep:
         c = self.cfg.strike

@@ -82,9 +82,9 @@ class Task:
     def _clear(self, ids: Tensor) -> None:
         """Forget per-episode memory of ``ids`` (e.g. a smoothed velocity) when their episodes start."""
 
-    def markers(self, frame: Any) -> list[list[Marker]]:
-        """Per environment, the goal as shapes to draw into a video of the state ``frame`` (none by default)."""
-        return [[] for _ in range(self.num_envs)]
+    def markers(self, frame: Any, count: int | None = None) -> list[list[Marker]]:
+        """For the first ``count`` environments (all: None), the goal as shapes to draw into a video of the state ``frame`` (none by default)."""
+        return [[] for _ in range(self.num_envs)][:count]
 
     # ------------------------------------------------------------------ schedule
     def start_episodes(self, ids: Tensor, progress: Tensor, root_pos: Tensor, root_rot: Tensor) -> None:
