@@ -156,6 +156,24 @@ def test_the_frozen_controller_normalizes_z_and_receives_no_gradient(tiny_llc, w
     assert all(torch.equal(before[k], v) for k, v in llc.net.state_dict().items())
 
 
+def test_the_task_env_takes_the_controllers_physics_and_refuses_a_conflicting_one():
+    from unimax.tasks.config import TaskTrainConfig
+    from unimax.tasks.trainer import adopt_controller_settings
+
+    llc = {"config": {"env": {"character": "warrior", "sim_hz": 150.0, "control_hz": 30.0, "termination_height": 0.2}}}
+    cfg, notes = adopt_controller_settings(TaskTrainConfig(), llc, "models/x")
+    assert (cfg.env.sim_hz, cfg.env.control_hz, cfg.env.termination_height) == (150.0, 30.0, 0.2)
+    assert sorted(notes) == sorted(["env.sim_hz = 150.0, the controller's", "env.termination_height = 0.2, the controller's"])
+    assert TaskTrainConfig().env.sim_hz == 120.0  # the defaults themselves are untouched
+
+    same = TaskTrainConfig(env=dataclasses.replace(TaskTrainConfig().env, sim_hz=150.0))
+    assert adopt_controller_settings(same, llc, "models/x")[1] == ["env.termination_height = 0.2, the controller's"]
+
+    other = TaskTrainConfig(env=dataclasses.replace(TaskTrainConfig().env, sim_hz=180.0))
+    with pytest.raises(ValueError, match=r"models/x.*sim_hz: controller 150.0, task env 180.0"):
+        adopt_controller_settings(other, llc, "models/x")
+
+
 def test_the_first_z_depends_on_the_state_more_than_on_the_exploration_noise(warrior):
     """At init the mean of z̄ must outweigh its Gaussian noise, or z = z̄/‖z̄‖ is a fresh random
     direction every k steps whatever the observation (the low-level actors' 0.01 gain gives that)."""

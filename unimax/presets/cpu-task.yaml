@@ -13,7 +13,7 @@ horizon: 32
 seed: 0
 torch_threads: 2
 checkpoint_every: 10
-env:
+env:                    # character, sim_hz, control_hz and the fall rule left at their defaults take the controller's
   character: warrior
   num_envs: 256
   threads: 2

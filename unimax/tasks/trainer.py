@@ -20,6 +20,7 @@ import yaml
 
 from unimax.atomic import atomic_write_text
 from unimax.character import load_character
+from unimax.envs.config import TRAINED_ENV_KEYS, CharacterEnvConfig
 from unimax.learning.checkpoint import restore_rng_state, rng_state, save_checkpoint, seed_everything
 from unimax.learning.networks import ActorCritic
 from unimax.learning.ppo import PPO, RolloutBuffer
@@ -48,16 +49,28 @@ def build_task_policy(net: HighLevelNetworkConfig, obs_dim: int, latent_dim: int
     )
 
 
-def check_controller_fits(llc: dict[str, Any], cfg: TaskTrainConfig, source: str) -> None:
-    """The task environment must simulate the controller's character at its control rate."""
-    env = llc.get("config", {}).get("env", {})
-    problems = [
-        f"{key}: controller {env[key]!r}, task env {getattr(cfg.env, key)!r}"
-        for key in ("character", "control_hz", "sim_hz")
-        if key in env and env[key] != getattr(cfg.env, key)
-    ]
+def adopt_controller_settings(cfg: TaskTrainConfig, llc: dict[str, Any], source: str) -> tuple[TaskTrainConfig, list[str]]:
+    """The task env simulates the controller's character under the physics and fall rule it was trained with.
+
+    A controller trained at one physics rate performs worse at another (docs/EXPERIMENTS.md, "150 Hz
+    physics"), so the task env takes the controller's values of ``character`` and
+    :data:`TRAINED_ENV_KEYS` where ``env.*`` is left at its default; a value set to something else
+    that the controller was not trained with is refused. Returns the config and what it adopted.
+    """
+    trained = llc.get("config", {}).get("env", {})
+    defaults = CharacterEnvConfig()
+    adopted, problems = {}, []
+    for key in ("character", *TRAINED_ENV_KEYS):
+        if key not in trained or trained[key] == getattr(cfg.env, key):
+            continue
+        if getattr(cfg.env, key) == getattr(defaults, key):
+            adopted[key] = trained[key]
+        else:
+            problems.append(f"{key}: controller {trained[key]!r}, task env {getattr(cfg.env, key)!r}")
     if problems:
-        raise ValueError(f"{source}: the controller was trained under other environment settings: {'; '.join(problems)} (set env.* to match)")
+        raise ValueError(f"{source}: the controller was trained under other environment settings: {'; '.join(problems)} (set env.* to match, or leave them at their defaults)")
+    notes = [f"env.{k} = {v!r}, the controller's" for k, v in adopted.items()]
+    return dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, **adopted)), notes
 
 
 def compose_task_reward(terms: dict[str, Tensor], task_name: str, cfg, z: Tensor, center: Tensor | None) -> RewardBreakdown:
@@ -73,15 +86,15 @@ def compose_task_reward(terms: dict[str, Tensor], task_name: str, cfg, z: Tensor
 
 class TaskTrainer:
     def __init__(self, cfg: TaskTrainConfig, quiet: bool = False) -> None:
+        self.llc_state = controller_state(cfg.llc)
+        cfg, adopted = adopt_controller_settings(cfg, self.llc_state, cfg.llc)
         self.cfg, self.quiet = cfg, quiet
         self.out = Path(cfg.out)
-        self._pending_log_lines: list[str] = []
+        self._pending_log_lines: list[str] = [f"task env adopts {', '.join(adopted)}"] if adopted else []
         if cfg.torch_threads > 0:
             torch.set_num_threads(cfg.torch_threads)
         self.generator = seed_everything(cfg.seed)
 
-        self.llc_state = controller_state(cfg.llc)
-        check_controller_fits(self.llc_state, cfg, cfg.llc)
         character = load_character(self.llc_state["character"])
         self.controller = FrozenController(self.llc_state, character)
         self.task_env = TaskEnv(dataclasses.replace(cfg.env, seed=cfg.seed), cfg.task, character)
@@ -251,7 +264,7 @@ def train_task_from_config(cfg: TaskTrainConfig, resume: bool = False, overwrite
         note = f"resumed from iteration {trainer.iteration} (samples {trainer.samples})"
         if removed:
             note += "; discarded what was logged after it: " + ", ".join(f"{k} {v}" for k, v in removed.items())
-        trainer._pending_log_lines += [note] + [f"config changed on resume: {c}" for c in config_changes(state["config"], dataclasses.asdict(cfg))]
-    atomic_write_text(trainer.out / "config.yaml", yaml.safe_dump(dataclasses.asdict(cfg), sort_keys=False))
+        trainer._pending_log_lines += [note] + [f"config changed on resume: {c}" for c in config_changes(state["config"], dataclasses.asdict(trainer.cfg))]
+    atomic_write_text(trainer.out / "config.yaml", yaml.safe_dump(dataclasses.asdict(trainer.cfg), sort_keys=False))
     trainer.train(max_iterations=max_iterations)
     return trainer
