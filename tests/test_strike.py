@@ -209,6 +209,19 @@ def test_a_tilted_pillar_falls_and_counts_as_knocked_over(warrior):
     assert result.terms["tilt"][0] == 1.0 and result.terms["velocity"][0] == 1.0 and pillar_up(f.target_rot)[1] > 0.999
 
 
+def test_a_pillar_toppled_by_a_forbidden_body_is_a_failure_not_a_success(warrior, monkeypatch):
+    from unimax.tasks import strike
+
+    sim = pillar_sim(warrior, 2)
+    task = StrikeTask(TaskConfig(name="strike"), 2, 1 / 30)
+    task.attach(sim)
+    sim.set_target(None, torch.tensor([[3.0, 0.0, 0.2], [-3.0, 0.0, 0.2]]), torch.cat([about_x(90.0), about_x(90.0)]))  # both lying
+    task.step(sim.state(), sim.state().root_pos.clone())  # the first step of an episode never fails
+    monkeypatch.setattr(strike, "strike_failed", lambda *masks: torch.tensor([True, False]))  # env 0: the shield did it
+    result = task.step(sim.state(), sim.state().root_pos.clone())
+    assert result.terminated.tolist() == [True, False] and result.success.tolist() == [False, True]
+
+
 def test_task_terminations_wait_a_step_and_obey_early_termination(warrior, monkeypatch):
     from unimax.envs.config import CharacterEnvConfig
     from unimax.tasks import strike
@@ -219,8 +232,9 @@ def test_task_terminations_wait_a_step_and_obey_early_termination(warrior, monke
         cfg = CharacterEnvConfig(num_envs=2, threads=1, init_mode="default", disc_history=1, early_termination=early)
         env = TaskEnv(cfg, TaskConfig(name="strike"), warrior)
         assert env.obs_size == env.env.obs_size + 15 and env.env.sim.state().target_pos is not None
-        ended = [bool(env.step(torch.zeros(2, warrior.num_dofs))[2][0]) for _ in range(4)]
-        assert ended == ends_at  # never at the first step of an episode (ASE; like falls); never without early termination
+        steps = [env.step(torch.zeros(2, warrior.num_dofs)) for _ in range(4)]
+        assert [bool(s[2][0]) for s in steps] == ends_at  # never at the first step of an episode (ASE; like falls); never without early termination
+        assert [s[4]["task_failed"].tolist() for s in steps][1] == [True, False]  # reported with or without early termination
         assert env.task.episode_steps.tolist() == ([0, 4] if early else [4, 4])
         env.close()
 

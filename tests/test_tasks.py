@@ -250,6 +250,20 @@ def test_success_metrics_score_goal_segments():
     assert success_metrics(success, goal, 0.5, min_segment_steps=6)["segments"] == 1  # the 5-step segments are not scored
 
 
+def test_success_after_a_rollouts_first_failure_does_not_count_and_is_binned_by_distance():
+    from unimax.tasks.evaluate import first_failure_onwards, success_metrics
+
+    failed = torch.tensor([[False, False, True, False], [False, False, False, False]])
+    assert first_failure_onwards(failed).tolist() == [[False, False, True, True], [False] * 4]
+    success = torch.tensor([[False, False, True, True], [False, True, False, False]]) & ~first_failure_onwards(failed)
+    distance = torch.tensor([[3.0, 2.0, 1.0, 0.0], [12.0, 0.4, 0.3, 0.2]])  # rollout 0 starts 3 m away, rollout 1 at 12 m
+    m = success_metrics(success, torch.ones(2, 4, dtype=torch.long), 1.0, 1, distance)
+    assert m["success_rate"] == 0.5  # rollout 0 reached its goal only as it fell
+    assert m["by_distance"]["2.5-5 m"] == {"segments": 1, "success_rate": 0.0}
+    assert m["by_distance"][">= 10 m"] == {"segments": 1, "success_rate": 1.0}
+    assert m["by_distance"]["0-2.5 m"]["segments"] == 0
+
+
 def test_style_adherence_is_the_share_of_windows_labelled_as_the_style(warrior):
     from unimax.eval.rollout import ALL_FIELDS, Trajectory
     from unimax.tasks.evaluate import TaskRollouts, style_metrics

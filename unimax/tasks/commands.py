@@ -94,6 +94,11 @@ def report_markdown(metrics: dict) -> str:
         f"| time to success (mean / median) | {metrics['time_to_success_mean_s']:.2f} s / {metrics['time_to_success_median_s']:.2f} s |",
         f"| rollouts that fell | {100 * metrics['fall_rate']:.1f}% |",
     ]
+    if "task_failure_rate" in metrics:
+        lines.append(f"| rollouts with a task failure (strike: a forbidden body on the pillar) | {100 * metrics['task_failure_rate']:.1f}% |")
+    for label, b in metrics.get("by_distance", {}).items():
+        if b["segments"]:
+            lines.append(f"| success, goal {label} away at the start | {100 * b['success_rate']:.1f}% of {b['segments']} |")
     style = metrics.get("style", {})
     if "skipped" in style:
         lines.append(f"| style adherence | skipped: {style['skipped']} |")

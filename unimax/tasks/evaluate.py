@@ -1,11 +1,15 @@
 """Task evaluation: success rate, time to success, and style adherence of a trained ω.
 
 Deterministic rollouts (ω's mean z̄, the controller's mean action) of ``steps`` control
-steps, without early termination (a character that falls stays down and fails), goals
-changed every ``change_steps`` (0: one goal per rollout). Each rollout is cut into goal
-segments; a segment succeeds when the task's success test holds at some step of it, and its
-time to success is from the segment's start to that step. Segments shorter than
-``min_segment_steps`` (cut by the rollout's end) are not scored.
+steps, without early termination, goals changed every ``change_steps`` (0: one goal per
+rollout). Each rollout is cut into goal segments; a segment succeeds when the task's success
+test holds at some step of it before the rollout's first failure (a fall, or the task's own
+failure, e.g. a strike by a body other than the sword arm: training would have ended the
+episode there, so a pillar knocked over by a falling character is no success), and its time to
+success is from the segment's start to that step. Segments shorter than ``min_segment_steps``
+(cut by the rollout's end) are not scored. For goals at a distance (location, strike) the
+success rate is also given by the goal's distance at the segment's start: the training range
+(±10 m) holds targets that no gait reaches within a 10-s rollout.
 
 Style adherence: the stage-1 encoder classifies the 2-s windows of every rollout before its
 first fall (the machinery of :mod:`unimax.eval.controllability`); the share labelled as the
@@ -51,6 +55,7 @@ class TaskRollouts:
     config: TaskTrainConfig
     controller: FrozenController
     character: Character
+    task_failed: Tensor  # (N, T) bool: the task's own failure at the step (strike: a forbidden body touched)
 
 
 def train_config_of(state: dict[str, Any], source: str = "checkpoint") -> TaskTrainConfig:
@@ -72,13 +77,14 @@ def task_rollouts(state: dict[str, Any], cfg: TaskEvalConfig, source: str = "che
     policy = build_task_policy(train.networks, env.obs_size, env.action_size)
     policy.load_state_dict(state["ppo"]["policy"])
     policy.eval()
-    record: dict[str, list[Tensor]] = {k: [] for k in ("success", "goal_index", "task_obs", "fallen", *ALL_FIELDS)}
+    record: dict[str, list[Tensor]] = {k: [] for k in ("success", "task_failed", "goal_index", "task_obs", "fallen", *ALL_FIELDS)}
     task_env = env.task_env
     markers: list[list[list[Marker]]] = []
 
     def on_control_step(info: dict[str, Any]) -> None:
         frame = task_env.env.sim.state()
         record["success"].append(info["success"].clone())
+        record["task_failed"].append(info["task_failed"].clone())
         record["goal_index"].append(info["goal_index"])
         record["task_obs"].append(info["final_task_obs"])
         record["fallen"].append(task_env.env.fallen(frame).clone())
@@ -94,12 +100,26 @@ def task_rollouts(state: dict[str, Any], cfg: TaskEvalConfig, source: str = "che
     env.task_env.close()
     stacked = {k: torch.stack(v[: cfg.steps], dim=1) for k, v in record.items()}
     trajectory = Trajectory({f: stacked[f] for f in ALL_FIELDS}, torch.full((cfg.num_envs,), -1), task_env.dt, fallen=stacked["fallen"])
-    return TaskRollouts(trajectory, stacked["success"], stacked["goal_index"], stacked["task_obs"], markers[: cfg.steps], train, controller, character)
+    success = stacked["success"] & ~first_failure_onwards(stacked["fallen"] | stacked["task_failed"])
+    return TaskRollouts(trajectory, success, stacked["goal_index"], stacked["task_obs"], markers[: cfg.steps], train, controller, character, stacked["task_failed"])
 
 
-def success_metrics(success: Tensor, goal_index: Tensor, dt: float, min_segment_steps: int) -> dict[str, Any]:
-    """Success rate and time to success over the goal segments of (N, T) rollouts."""
-    reached, times, scored = 0, [], 0
+DISTANCE_BINS_M = (0.0, 2.5, 5.0, 7.5, 10.0, math.inf)  # goal distance at a segment's start, for location and strike
+DISTANCE_TASKS = ("location", "strike")  # tasks whose observation starts with the goal's heading-frame x, y
+
+
+def first_failure_onwards(failed: Tensor) -> Tensor:
+    """(N, T) bool: True from each rollout's first failed step on (that step included)."""
+    return failed.cumsum(dim=1) > 0
+
+
+def success_metrics(success: Tensor, goal_index: Tensor, dt: float, min_segment_steps: int, goal_distance: Tensor | None = None) -> dict[str, Any]:
+    """Success rate and time to success over the goal segments of (N, T) rollouts.
+
+    ``goal_distance`` (N, T), the goal's distance at each step, adds ``by_distance``: the
+    success rate of the segments by that distance at their first step, in :data:`DISTANCE_BINS_M`.
+    """
+    times, outcomes, starts = [], [], []
     n, t = success.shape
     for i in range(n):
         change = torch.nonzero(goal_index[i, 1:] != goal_index[i, :-1]).squeeze(1) + 1
@@ -107,18 +127,25 @@ def success_metrics(success: Tensor, goal_index: Tensor, dt: float, min_segment_
         for a, b in zip(bounds[:-1], bounds[1:]):
             if b - a < min_segment_steps and not (a == 0 and b == t):
                 continue
-            scored += 1
             hits = torch.nonzero(success[i, a:b]).squeeze(1)
+            outcomes.append(bool(hits.numel()))
+            starts.append(float(goal_distance[i, a]) if goal_distance is not None else math.nan)
             if hits.numel():
-                reached += 1
                 times.append((int(hits[0]) + 1) * dt)
     ts = torch.tensor(times, dtype=torch.float64)
-    return {
-        "segments": scored,
-        "success_rate": reached / scored if scored else float("nan"),
+    metrics: dict[str, Any] = {
+        "segments": len(outcomes),
+        "success_rate": sum(outcomes) / len(outcomes) if outcomes else float("nan"),
         "time_to_success_mean_s": float(ts.mean()) if times else float("nan"),
         "time_to_success_median_s": float(ts.median()) if times else float("nan"),
     }
+    if goal_distance is not None:
+        metrics["by_distance"] = {}
+        for lo, hi in zip(DISTANCE_BINS_M[:-1], DISTANCE_BINS_M[1:]):
+            inside = [ok for ok, d in zip(outcomes, starts) if lo <= d < hi]
+            label = f"{lo:g}-{hi:g} m" if math.isfinite(hi) else f">= {lo:g} m"
+            metrics["by_distance"][label] = {"segments": len(inside), "success_rate": sum(inside) / len(inside) if inside else float("nan")}
+    return metrics
 
 
 def style_metrics(rollouts: TaskRollouts, artifact, window_stride: int, style_id: int | None, clip_names: list[str]) -> dict[str, Any]:
@@ -167,6 +194,7 @@ def evaluate_task(spec: str, cfg: TaskEvalConfig, log=print) -> tuple[dict[str, 
     state = read_task_checkpoint(spec)
     rollouts = task_rollouts(state, cfg, str(spec))
     train, traj = rollouts.config, rollouts.trajectory
+    goal_distance = rollouts.task_obs[..., :2].norm(dim=-1) if train.task.name in DISTANCE_TASKS else None
     metrics: dict[str, Any] = {
         "checkpoint": str(spec),
         "task": train.task.name,
@@ -174,8 +202,9 @@ def evaluate_task(spec: str, cfg: TaskEvalConfig, log=print) -> tuple[dict[str, 
         "rollouts": traj.num,
         "steps": traj.steps,
         "change_steps": cfg.change_steps,
-        **success_metrics(rollouts.success, rollouts.goal_index, traj.dt, cfg.min_segment_steps),
+        **success_metrics(rollouts.success, rollouts.goal_index, traj.dt, cfg.min_segment_steps, goal_distance),
         "fall_rate": float(traj.fallen.any(dim=1).double().mean()),
+        "task_failure_rate": float(rollouts.task_failed.any(dim=1).double().mean()),
     }
     log(f"  {train.task.name}: success {100 * metrics['success_rate']:.1f}% of {metrics['segments']} goals, "
         f"time to success {metrics['time_to_success_mean_s']:.2f} s (mean), falls {100 * metrics['fall_rate']:.1f}% of rollouts")

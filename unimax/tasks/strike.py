@@ -154,4 +154,4 @@ class StrikeTask(Task):
         self.episode_steps += 1
         terms = strike_terms(frame.root_pos, prev_root_pos, frame.target_pos, frame.target_rot, self.dt, c)
         failed = strike_failed(frame.target_contact, frame.contact, self.other_bodies) & (self.episode_steps > 1)
-        return TaskStep(terms, knocked_over(frame.target_rot, c), terminated=failed)
+        return TaskStep(terms, knocked_over(frame.target_rot, c) & ~failed, terminated=failed)  # toppled by a forbidden body: a failure

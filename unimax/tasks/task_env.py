@@ -100,7 +100,8 @@ class TaskEnv:
         if done.numel():
             self.task.start_episodes(done, self.env.progress[done], frame.root_pos[done], frame.root_rot[done])
         self.task.update(self.env.progress, frame.root_pos, frame.root_rot)
-        info.update(task_terms=result.terms, success=result.success, final_task_obs=final_task_obs, goal_index=self._goal_index)
+        failed = result.terminated if result.terminated is not None else torch.zeros_like(result.success)
+        info.update(task_terms=result.terms, success=result.success, task_failed=failed, final_task_obs=final_task_obs, goal_index=self._goal_index)
         return obs, reward, terminated, truncated, info
 
     def state_dict(self) -> dict[str, Any]:
