@@ -24,7 +24,7 @@ def make(warrior, lib=None, **kw) -> CharacterEnv:
 
 def test_config_loads_with_preset_and_overrides():
     cfg = load_config(CharacterEnvConfig, "env_warrior", ["num_envs=16", "init_mode=random", "disc_history=2"])
-    assert (cfg.num_envs, cfg.init_mode, cfg.disc_history, cfg.substeps) == (16, "random", 2, 4)
+    assert (cfg.num_envs, cfg.init_mode, cfg.disc_history, cfg.substeps) == (16, "random", 2, 5)
     assert load_config(CharacterEnvConfig).episode_length == 300
     with pytest.raises(ConfigError, match="unknown key"):
         load_config(CharacterEnvConfig, None, ["num_env=3"])

@@ -346,15 +346,15 @@ def test_eval_takes_the_character_from_the_checkpoints(tmp_path):
 
 
 def test_a_checkpoint_is_evaluated_at_the_physics_rate_it_was_trained_at(ss12_model, tmp_path, monkeypatch):
-    """A run trained at 150 Hz (cpu-deepmimic) must not be judged at the 120 Hz default."""
+    """A run trained at 120 Hz (every warrior run before 2026-12-22) must not be judged at the 150 Hz default."""
     import unimax.eval.subjects as subjects
     from unimax.eval.loading import load_motions, load_skill_space, load_subject
     from unimax.learning.checkpoint import load_checkpoint, save_checkpoint
 
     model, motions = ss12_model
     state = load_checkpoint(f"{model}/checkpoint.pt")
-    state["config"]["env"]["sim_hz"] = 150.0
-    path = tmp_path / "at150.pt"
+    state["config"]["env"]["sim_hz"] = 120.0
+    path = tmp_path / "at120.pt"
     save_checkpoint(path, state)
     cfg = EvalConfig(motions=motions, encoder=f"{model}/encoder.pt", sim_threads=1)
     lib = load_motions(cfg)
@@ -363,5 +363,5 @@ def test_a_checkpoint_is_evaluated_at_the_physics_rate_it_was_trained_at(ss12_mo
     real = subjects.make_eval_env
     monkeypatch.setattr(subjects, "make_eval_env", lambda *a, **k: built.append(real(*a, **k)) or built[-1])
     subject.sampling().generate(torch.zeros(1, 64), StartSpec.default(1), 1)
-    assert built[0].cfg.sim_hz == 150.0 and built[0].substeps == 5
+    assert built[0].cfg.sim_hz == 120.0 and built[0].substeps == 4
     assert subject.env_settings["termination_height"] == state["config"]["env"]["termination_height"]

@@ -178,7 +178,7 @@ def test_export_command_writes_networks_sidecar_and_parity(tmp_path, model_dir, 
     sidecar = json.loads((out / "unimax_export.json").read_text())
     assert set(sidecar["networks"]) == {"controller", "encoder"} and (out / "controller.onnx").is_file() and (out / "encoder.onnx").is_file()
     assert [i["name"] for i in sidecar["networks"]["controller"]["inputs"]] == ["obs", "z", "clip_time", "clip_duration", "use_progress"]
-    assert (out / sidecar["character"]["mjcf"]).is_file() and sidecar["physics"]["substeps"] == 4
+    assert (out / sidecar["character"]["mjcf"]).is_file() and sidecar["physics"]["substeps"] == 5  # trained at the default 150 Hz, 30 Hz control
     assert np.array(sidecar["skills"]["centers"]).shape == (lib.num_clips, 8)
     assert np.allclose(sidecar["skills"]["clip_durations"], lib.durations.numpy())
     assert sidecar["observation"]["size"] == 253 and len(sidecar["observation"]["normalizer"]["mean"]) == 253

@@ -157,20 +157,21 @@ def test_the_frozen_controller_normalizes_z_and_receives_no_gradient(tiny_llc, w
 
 
 def test_the_task_env_takes_the_controllers_physics_and_refuses_a_conflicting_one():
+    from unimax.sim import DEFAULT_SIM_HZ
     from unimax.tasks.config import TaskTrainConfig
     from unimax.tasks.trainer import adopt_controller_settings
 
-    llc = {"config": {"env": {"character": "warrior", "sim_hz": 150.0, "control_hz": 30.0, "termination_height": 0.2}}}
+    llc = {"config": {"env": {"character": "warrior", "sim_hz": 120.0, "control_hz": 30.0, "termination_height": 0.2}}}
     cfg, notes = adopt_controller_settings(TaskTrainConfig(), llc, "models/x")
-    assert (cfg.env.sim_hz, cfg.env.control_hz, cfg.env.termination_height) == (150.0, 30.0, 0.2)
-    assert sorted(notes) == sorted(["env.sim_hz = 150.0, the controller's", "env.termination_height = 0.2, the controller's"])
-    assert TaskTrainConfig().env.sim_hz == 120.0  # the defaults themselves are untouched
+    assert (cfg.env.sim_hz, cfg.env.control_hz, cfg.env.termination_height) == (120.0, 30.0, 0.2)
+    assert sorted(notes) == sorted(["env.sim_hz = 120.0, the controller's", "env.termination_height = 0.2, the controller's"])
+    assert TaskTrainConfig().env.sim_hz == DEFAULT_SIM_HZ != 120.0  # the defaults themselves are untouched
 
-    same = TaskTrainConfig(env=dataclasses.replace(TaskTrainConfig().env, sim_hz=150.0))
+    same = TaskTrainConfig(env=dataclasses.replace(TaskTrainConfig().env, sim_hz=120.0))
     assert adopt_controller_settings(same, llc, "models/x")[1] == ["env.termination_height = 0.2, the controller's"]
 
     other = TaskTrainConfig(env=dataclasses.replace(TaskTrainConfig().env, sim_hz=180.0))
-    with pytest.raises(ValueError, match=r"models/x.*sim_hz: controller 150.0, task env 180.0"):
+    with pytest.raises(ValueError, match=r"models/x.*sim_hz: controller 120.0, task env 180.0"):
         adopt_controller_settings(other, llc, "models/x")
 
 
@@ -284,7 +285,7 @@ def test_style_adherence_is_the_share_of_windows_labelled_as_the_style(warrior):
         def predict(self, windows):  # rollout 0 looks like clip 1, rollout 1 like clip 0
             return (1 - windows[:, 0, 0]).long()
 
-    ro = TaskRollouts(traj, torch.zeros(n, t, dtype=torch.bool), torch.ones(n, t, dtype=torch.long), torch.zeros(n, t, 2), [], None, None, warrior)
+    ro = TaskRollouts(traj, torch.zeros(n, t, dtype=torch.bool), torch.ones(n, t, dtype=torch.long), torch.zeros(n, t, 2), [], None, None, warrior, torch.zeros(n, t, dtype=torch.bool))
     m = style_metrics(ro, Artifact(), window_stride=2, style_id=1, clip_names=["a", "b"])
     # rollout 0: windows at 0, 2, 4, 6, 8 (5, all upright); rollout 1: windows at 0 and 2 end before step 6
     assert m["windows"] == 7 and m["style_share"] == pytest.approx(5 / 7) and m["skill_usage"] == pytest.approx({"a": 2 / 7, "b": 5 / 7})

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from unimax.config import ConfigError
-from unimax.sim import Backend
+from unimax.sim import DEFAULT_SIM_HZ, Backend
 
 InitMode = Literal["default", "start", "random", "hybrid"]
 
@@ -15,9 +15,11 @@ InitMode = Literal["default", "start", "random", "hybrid"]
 class CharacterEnvConfig:
     """Everything that defines a :class:`~unimax.envs.character_env.CharacterEnv`.
 
-    Defaults follow ASE/CALM: 120 Hz physics, 30 Hz policy, 300-step (10 s)
-    episodes, hybrid initialization with probability 0.5 of a reference state,
-    termination height 0.15 m, 10 discriminator frames.
+    Defaults follow ASE/CALM (30 Hz policy, 300-step (10 s) episodes, hybrid initialization
+    with probability 0.5 of a reference state, termination height 0.15 m, 10 discriminator
+    frames), except the physics rate: 150 Hz, not their 120 Hz, because our explicitly
+    integrated PD servos blow up at 120 Hz under random targets and learn markedly slower there
+    (docs/EXPERIMENTS.md, "150 Hz physics").
     """
 
     character: str = "warrior"  # built-in name or MJCF path
@@ -32,7 +34,7 @@ class CharacterEnvConfig:
     # mujoco backend: one MjData per simulation, so a step reuses the stages computed at the end
     # of the previous one (about 5% less physics time; ~240 MB per 1024 warriors instead of ~8 MB)
     persistent_physics: bool = True
-    sim_hz: float = 120.0  # physics steps per second
+    sim_hz: float = DEFAULT_SIM_HZ  # physics steps per second (ASE/CALM: 120; see the class docstring)
     control_hz: float = 30.0  # policy actions per second (sim_hz must be a multiple)
     episode_length: int = 300  # control steps; an episode is truncated after this many
     init_mode: InitMode = "hybrid"  # default pose, clip start, random clip time, or a mix

@@ -6,8 +6,8 @@ backend: mujoco
 mjx_impl: jax
 num_envs: 1024
 threads: 0            # mujoco.batch worker threads (0: all CPUs)
-sim_hz: 120.0
-control_hz: 30.0      # 4 physics substeps per action
+sim_hz: 150.0         # ASE/CALM: 120; ours is explicit PD, stable from 150 (docs/EXPERIMENTS.md)
+control_hz: 30.0      # 5 physics substeps per action
 episode_length: 300   # control steps (10 s)
 init_mode: hybrid     # default | start | random | hybrid
 hybrid_prob: 0.5

@@ -11,7 +11,7 @@ from typing import Literal, get_args
 import numpy as np
 
 from unimax.character.character import Character
-from unimax.sim.backend import BatchedSim, SimFrame
+from unimax.sim.backend import DEFAULT_SIM_HZ, BatchedSim, SimFrame
 from unimax.sim.pillar import Pillar
 
 Backend = Literal["mujoco", "mjx"]
@@ -23,7 +23,7 @@ def make_sim(
     character: Character,
     num_envs: int,
     threads: int = 0,
-    sim_hz: float = 120.0,
+    sim_hz: float = DEFAULT_SIM_HZ,
     fallback_qpos: np.ndarray | None = None,
     state_limit: float = 1e4,
     mjx_impl: str = "jax",

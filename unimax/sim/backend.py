@@ -35,6 +35,11 @@ from unimax.character.character import Character
 
 Tensor = torch.Tensor
 
+# Physics steps per second. ASE/CALM simulate at 120 Hz with PhysX's implicit PD drives; our PD
+# servos are integrated explicitly, blow up under random targets at 120 Hz and not at 150 Hz, and
+# a controller learns much faster at 150 (docs/EXPERIMENTS.md, "150 Hz physics").
+DEFAULT_SIM_HZ = 150.0
+
 
 @dataclass
 class SimFrame:

@@ -28,7 +28,7 @@ import torch
 
 from unimax.character.character import Character
 from unimax import rotations as rot
-from unimax.sim.backend import SIM_STATE_FIELDS, SimFrame, Tensor, check_env_ids, check_sim_state
+from unimax.sim.backend import DEFAULT_SIM_HZ, SIM_STATE_FIELDS, SimFrame, Tensor, check_env_ids, check_sim_state
 from unimax.sim.model import build_sim_model
 from unimax.sim.pillar import Pillar
 
@@ -72,7 +72,7 @@ class MjxSim:
         self,
         character: Character,
         num_envs: int,
-        sim_hz: float = 120.0,
+        sim_hz: float = DEFAULT_SIM_HZ,
         impl: str = "jax",
         fallback_qpos: np.ndarray | None = None,
         state_limit: float = 1e4,

@@ -40,7 +40,7 @@ import torch
 
 from unimax.character.character import Character
 from unimax import rotations as rot
-from unimax.sim.backend import SIM_STATE_FIELDS, SimFrame, Tensor, check_env_ids, check_sim_state
+from unimax.sim.backend import DEFAULT_SIM_HZ, SIM_STATE_FIELDS, SimFrame, Tensor, check_env_ids, check_sim_state
 from unimax.sim.model import PILLAR_SENSOR_PREFIX, build_sim_model, contact_sensor_columns, ground_sensor_columns
 from unimax.sim.pillar import Pillar
 
@@ -96,7 +96,7 @@ class MujocoBatchSim:
         character: Character,
         num_envs: int,
         threads: int = 0,
-        sim_hz: float = 120.0,
+        sim_hz: float = DEFAULT_SIM_HZ,
         fallback_qpos: np.ndarray | None = None,
         state_limit: float = 1e4,
         persistent: bool = True,
