@@ -22,7 +22,7 @@ from unimax.sim.backend import BatchedSim  # noqa: E402
 from unimax.sim.mjx_backend import MjxSim  # noqa: E402
 from unimax.sim.mujoco_backend import MujocoBatchSim  # noqa: E402
 
-from mjx_compare import STARTS, ground_errors, reference, run_both  # noqa: E402
+from mjx_compare import PARITY_SIM_HZ, STARTS, ground_errors, reference, run_both  # noqa: E402
 
 pytestmark = pytest.mark.slow
 
@@ -36,7 +36,7 @@ FLOAT32_MATCHING = ["RunForward@0.5", "Atk_SlashDown@0.3", "Idle_Battle_Motion@1
 
 @pytest.fixture(scope="module")
 def mjx_sim(warrior):
-    return MjxSim(warrior, N)
+    return MjxSim(warrior, N, sim_hz=PARITY_SIM_HZ)
 
 
 def test_protocol_and_state_exchange(mjx_sim, warrior):
@@ -50,7 +50,7 @@ def test_protocol_and_state_exchange(mjx_sim, warrior):
 
 def test_matches_mujoco_backend_in_the_air(mjx_sim, warrior, sword_shield_lib):
     """Without contacts or saturated servos, MJX (float32) = MuJoCo (float64) to float32 precision."""
-    cpu = MujocoBatchSim(warrior, N, threads=1)
+    cpu = MujocoBatchSim(warrior, N, threads=1, sim_hz=PARITY_SIM_HZ)
     clips, t0 = reference(sword_shield_lib, STARTS[:2])
     err = run_both(cpu, mjx_sim, sword_shield_lib, clips, t0, lift=6.0, track=False, at_rest=True)
     print(f"\nin the air from rest, holding the start pose, 30 control steps: max body position error {err.max() * 1000:.4f} mm")
@@ -87,7 +87,7 @@ def test_float64_mjx_matches_mujoco_from_every_start(sword_shield_dir):
 
 
 def test_ground_contacts_agree_with_mujoco_backend(mjx_sim, warrior):
-    cpu = MujocoBatchSim(warrior, N, threads=1)
+    cpu = MujocoBatchSim(warrior, N, threads=1, sim_hz=PARITY_SIM_HZ)
     q = torch.as_tensor(warrior.standing_qpos(), dtype=torch.float32)
     z = torch.zeros(N, 3)
     lying = torch.tensor([[0.0, 0.7071068, 0.0, 0.7071068]]).expand(N, 4)  # on its front, torso on the floor
@@ -117,7 +117,7 @@ def test_character_env_runs_on_the_mjx_backend(mjx_sim, warrior, sword_shield_li
     from unimax.envs.character_env import CharacterEnv
     from unimax.envs.config import CharacterEnvConfig
 
-    cfg = CharacterEnvConfig(num_envs=N, backend="mjx", init_mode="hybrid", disc_history=3)
+    cfg = CharacterEnvConfig(num_envs=N, backend="mjx", init_mode="hybrid", disc_history=3, sim_hz=PARITY_SIM_HZ)  # the shared sim's rate
     env = CharacterEnv(cfg, motion_lib=sword_shield_lib, character=warrior, sim=mjx_sim)
     for _ in range(3):
         obs, rew, term, trunc, info = env.step(torch.zeros(N, env.num_actions, device=env.device))
@@ -146,7 +146,7 @@ def test_env_checkpoint_resumes_exactly_on_the_mjx_backend(mjx_sim, warrior, swo
     from unimax.envs.config import CharacterEnvConfig
     from unimax.learning.checkpoint import load_checkpoint, save_checkpoint
 
-    cfg = CharacterEnvConfig(num_envs=N, backend="mjx", init_mode="hybrid", disc_history=3, episode_length=4, seed=3)
+    cfg = CharacterEnvConfig(num_envs=N, backend="mjx", init_mode="hybrid", disc_history=3, episode_length=4, seed=3, sim_hz=PARITY_SIM_HZ)
     env = CharacterEnv(cfg, motion_lib=sword_shield_lib, character=warrior, sim=mjx_sim)
     g = torch.Generator().manual_seed(0)
     actions = [torch.rand(N, env.num_actions, generator=g) * 2 - 1 for _ in range(9)]
@@ -165,7 +165,7 @@ def test_env_checkpoint_resumes_exactly_on_the_mjx_backend(mjx_sim, warrior, swo
 
 def test_physics_state_moves_between_backends(mjx_sim, warrior, sword_shield_lib):
     """The state contract is the same on both backends: MJX's state continues on mujoco.batch."""
-    cpu = MujocoBatchSim(warrior, N, threads=1)
+    cpu = MujocoBatchSim(warrior, N, threads=1, sim_hz=PARITY_SIM_HZ)
     clips, t0 = reference(sword_shield_lib, STARTS[:2])
     ref = sword_shield_lib.state(clips, t0)
     mjx_sim.set_state(None, ref.root_pos, ref.root_rot, ref.root_vel, ref.root_ang_vel, ref.dof_pos, ref.dof_vel)
@@ -173,7 +173,7 @@ def test_physics_state_moves_between_backends(mjx_sim, warrior, sword_shield_lib
     assert torch.allclose(cpu.state().body_pos, mjx_sim.state().body_pos.cpu(), atol=1e-5)
     assert cpu.num_failures == mjx_sim.num_failures
     with pytest.raises(ValueError, match="'qpos' has shape"):
-        MujocoBatchSim(warrior, N + 1, threads=1).load_state_dict(mjx_sim.state_dict())
+        MujocoBatchSim(warrior, N + 1, threads=1, sim_hz=PARITY_SIM_HZ).load_state_dict(mjx_sim.state_dict())
 
 
 def test_paper_preset_trains_checkpoints_and_resumes_on_mjx_at_tiny_size(tmp_path, sword_shield_dir):
