@@ -234,7 +234,7 @@ def test_task_terminations_wait_a_step_and_obey_early_termination(warrior, monke
         assert env.obs_size == env.env.obs_size + 15 and env.env.sim.state().target_pos is not None
         steps = [env.step(torch.zeros(2, warrior.num_dofs)) for _ in range(4)]
         assert [bool(s[2][0]) for s in steps] == ends_at  # never at the first step of an episode (ASE; like falls); never without early termination
-        assert [s[4]["task_failed"].tolist() for s in steps][1] == [True, False]  # reported with or without early termination
+        assert steps[1][4]["task_failed"].tolist() == [True, False]  # reported with or without early termination
         assert env.task.episode_steps.tolist() == ([0, 4] if early else [4, 4])
         env.close()
 

@@ -79,7 +79,7 @@ class CharacterEnvConfig:
 TRAINED_ENV_KEYS = ("sim_hz", "control_hz", "termination_height", "termination_rule", "state_limit")
 
 
-def trained_env_settings(state: dict[str, Any]) -> dict[str, Any]:
-    """The :data:`TRAINED_ENV_KEYS` a checkpoint ``state`` was trained under (keys it lacks keep today's defaults)."""
+def trained_env_settings(state: dict[str, Any], keys: tuple[str, ...] = TRAINED_ENV_KEYS) -> dict[str, Any]:
+    """The ``keys`` (default :data:`TRAINED_ENV_KEYS`) a checkpoint ``state`` was trained under (keys it lacks keep today's defaults)."""
     trained = state.get("config", {}).get("env", {})
-    return {k: trained[k] for k in TRAINED_ENV_KEYS if k in trained}
+    return {k: trained[k] for k in keys if k in trained}

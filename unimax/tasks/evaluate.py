@@ -37,6 +37,7 @@ from unimax.tasks.checkpoint import read_task_checkpoint
 from unimax.tasks.config import TaskEvalConfig, TaskTrainConfig
 from unimax.tasks.controller import FrozenController
 from unimax.tasks.hierarchy import HighLevelEnv
+from unimax.tasks.registry import TASKS
 from unimax.tasks.task_env import TaskEnv
 from unimax.tasks.trainer import build_task_policy
 
@@ -104,8 +105,7 @@ def task_rollouts(state: dict[str, Any], cfg: TaskEvalConfig, source: str = "che
     return TaskRollouts(trajectory, success, stacked["goal_index"], stacked["task_obs"], markers[: cfg.steps], train, controller, character, stacked["task_failed"])
 
 
-DISTANCE_BINS_M = (0.0, 2.5, 5.0, 7.5, 10.0, math.inf)  # goal distance at a segment's start, for location and strike
-DISTANCE_TASKS = ("location", "strike")  # tasks whose observation starts with the goal's heading-frame x, y
+DISTANCE_BINS_M = (0.0, 2.5, 5.0, 7.5, 10.0, math.inf)  # goal distance at a segment's start, for tasks with Task.goal_in_obs
 
 
 def first_failure_onwards(failed: Tensor) -> Tensor:
@@ -194,7 +194,7 @@ def evaluate_task(spec: str, cfg: TaskEvalConfig, log=print) -> tuple[dict[str, 
     state = read_task_checkpoint(spec)
     rollouts = task_rollouts(state, cfg, str(spec))
     train, traj = rollouts.config, rollouts.trajectory
-    goal_distance = rollouts.task_obs[..., :2].norm(dim=-1) if train.task.name in DISTANCE_TASKS else None
+    goal_distance = rollouts.task_obs[..., :2].norm(dim=-1) if TASKS[train.task.name].goal_in_obs else None
     metrics: dict[str, Any] = {
         "checkpoint": str(spec),
         "task": train.task.name,

@@ -38,6 +38,7 @@ def location_terms(root_pos: Tensor, prev_root_pos: Tensor, root_rot: Tensor, ta
 class LocationTask(Task):
     name = "location"
     obs_size = 2
+    goal_in_obs = True
     goal_fields = ("target",)
 
     def __init__(self, cfg: TaskConfig, num_envs: int, dt: float, seed: int = 0, device: torch.device | str = "cpu") -> None:

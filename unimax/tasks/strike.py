@@ -92,6 +92,7 @@ def other_body_mask(character: Any, strike_bodies: list[str]) -> Tensor:
 class StrikeTask(Task):
     name = "strike"
     obs_size = 15
+    goal_in_obs = True
     # the pillar's pose is physics state (the simulator's qpos/qvel), checkpointed with it; the task keeps the episode's steps
     goal_fields = ("episode_steps",)
 

@@ -41,6 +41,7 @@ class Task:
 
     name: str = ""
     obs_size: int = 0
+    goal_in_obs: bool = False  # the task observation starts with the goal's heading-frame x, y (its distance is scored)
     #: names of the per-environment goal tensors (saved in checkpoints, reset by :meth:`start_episodes`)
     goal_fields: tuple[str, ...] = ()
 

@@ -20,7 +20,7 @@ import yaml
 
 from unimax.atomic import atomic_write_text
 from unimax.character import load_character
-from unimax.envs.config import TRAINED_ENV_KEYS, CharacterEnvConfig
+from unimax.envs.config import TRAINED_ENV_KEYS, CharacterEnvConfig, trained_env_settings
 from unimax.learning.checkpoint import restore_rng_state, rng_state, save_checkpoint, seed_everything
 from unimax.learning.networks import ActorCritic
 from unimax.learning.ppo import PPO, RolloutBuffer
@@ -57,16 +57,15 @@ def adopt_controller_settings(cfg: TaskTrainConfig, llc: dict[str, Any], source:
     :data:`TRAINED_ENV_KEYS` where ``env.*`` is left at its default; a value set to something else
     that the controller was not trained with is refused. Returns the config and what it adopted.
     """
-    trained = llc.get("config", {}).get("env", {})
     defaults = CharacterEnvConfig()
     adopted, problems = {}, []
-    for key in ("character", *TRAINED_ENV_KEYS):
-        if key not in trained or trained[key] == getattr(cfg.env, key):
+    for key, value in trained_env_settings(llc, ("character", *TRAINED_ENV_KEYS)).items():
+        if value == getattr(cfg.env, key):
             continue
         if getattr(cfg.env, key) == getattr(defaults, key):
-            adopted[key] = trained[key]
+            adopted[key] = value
         else:
-            problems.append(f"{key}: controller {trained[key]!r}, task env {getattr(cfg.env, key)!r}")
+            problems.append(f"{key}: controller {value!r}, task env {getattr(cfg.env, key)!r}")
     if problems:
         raise ValueError(f"{source}: the controller was trained under other environment settings: {'; '.join(problems)} (set env.* to match, or leave them at their defaults)")
     notes = [f"env.{k} = {v!r}, the controller's" for k, v in adopted.items()]
