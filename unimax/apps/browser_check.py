@@ -153,10 +153,8 @@ def _proc_tree_cpu_s(root_pid: int) -> float:
     return total
 
 
-def _key_from_reset(d, app, key: str) -> None:
-    """``P`` (pause), ``R`` (reset: the default pose), the skill ``key``, ``P`` again: the skill's first
-    control step starts from the default pose, as the controllability protocol's default-pose starts do,
-    whenever the keys arrive (the state at a plain key press depends on how fast the machine is)."""
+def _pause_and_reset(d, app) -> None:
+    """``P`` (pause), then ``R`` (reset: the default pose, the camera aimed at it); returns once the simulation has done both."""
     session = app.session
     press_key(d, "P")
     if not wait_until(lambda: session.paused, 60.0):
@@ -165,6 +163,14 @@ def _key_from_reset(d, app, key: str) -> None:
     press_key(d, "R")
     if not wait_until(lambda: len(session.events_of("reset")) > resets, 60.0):
         raise RuntimeError("the reset key did not reset the simulation")
+
+
+def _key_from_reset(d, app, key: str) -> None:
+    """``P`` (pause), ``R`` (reset: the default pose), the skill ``key``, ``P`` again: the skill's first
+    control step starts from the default pose, as the controllability protocol's default-pose starts do,
+    whenever the keys arrive (the state at a plain key press depends on how fast the machine is)."""
+    session = app.session
+    _pause_and_reset(d, app)
     queued = session.pending_commands()
     press_key(d, key)
     if not wait_until(lambda: session.pending_commands() > queued, 60.0):
@@ -199,10 +205,17 @@ def play_in_browser(app, presses: list[tuple[str, int, bool]], out_dir: str | Pa
         report["canvas"] = wait_until(lambda: d.execute_script("return document.querySelectorAll('canvas').length") > 0, 60.0)
         time.sleep(3.0)  # the scene's first frames (software WebGL)
         dismiss_notifications(d)
-        time.sleep(1.0)
+        # The screenshot shows the default pose, paused: what the policy did in the seconds before
+        # (a crouch, a fall, a walk out of view) depends on the machine's speed, and must not decide
+        # whether the page counts as drawing the character.
+        _pause_and_reset(d, app)
+        time.sleep(2.0)
         png = screenshot(d, out / "play.png")
         report["screenshot"] = str(png)
         report["skin_pixels"] = color_pixels(png, SKIN_RGB, tolerance=45)
+        press_key(d, "P")
+        if not wait_until(lambda: not app.session.paused, 60.0):
+            raise RuntimeError("the pause key did not resume the simulation")
         install_key_listener(d)
         browser_pid = d.service.process.pid
         cpu0, bcpu0, frames0, t0 = time.process_time(), _proc_tree_cpu_s(browser_pid), app.frames_sent, time.perf_counter()

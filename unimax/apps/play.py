@@ -199,6 +199,10 @@ class PlayApp:
         return middle + 3.4 * ahead + np.array([0.0, 0.0, 1.4]), middle + 0.7 * side + np.array([0.0, 0.0, 0.8])
 
     def _on_connect(self, client) -> None:
+        self._aim(client)
+
+    def _aim(self, client) -> None:
+        """Point ``client``'s camera at the character (a new page, or after a reset, which moves the character back to the origin)."""
         position, look_at = self._camera_pose()
         client.camera.position = position
         client.camera.look_at = look_at
@@ -289,6 +293,8 @@ class PlayApp:
                 self._reset_requested = False
                 world.reset()
                 self._last_root = None
+                for client in self.server.get_clients().values():
+                    self._aim(client)
                 self.draw()
             if session.paused:
                 next_t = now
