@@ -21,14 +21,10 @@ MAX_CLIPS_DOWN = 1
 
 
 def _survival(model: Path, lib) -> dict:
-    from unimax.eval.config import EvalConfig, SurvivalConfig
-    from unimax.eval.loading import load_skill_space, load_subject
-    from unimax.eval.survival import run_survival
+    from unimax.eval.config import SurvivalConfig
+    from unimax.eval.survival import model_survival
 
-    cfg = EvalConfig(sim_threads=1)
-    space = load_skill_space(cfg, lib, [str(model)])
-    subject = load_subject(str(model), lib, space, cfg)
-    return run_survival(subject, lib, space, SurvivalConfig(steps=300, rollouts_per_clip=1, sampled_actions=False), log=lambda *_: None).metrics
+    return model_survival(str(model), lib, SurvivalConfig(steps=300, rollouts_per_clip=1, sampled_actions=False), sim_threads=1, log=lambda *_: None)
 
 
 def test_the_shipped_builtin_controller_stays_up_on_every_builtin_clip():

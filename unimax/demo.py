@@ -211,9 +211,8 @@ def step_shipped_controller(ctx: DemoContext) -> bool:
     of the same pipeline gives on the same clips.
     """
     from unimax.character import load_character
-    from unimax.eval.config import EvalConfig, SurvivalConfig
-    from unimax.eval.loading import load_skill_space, load_subject
-    from unimax.eval.survival import run_survival
+    from unimax.eval.config import SurvivalConfig
+    from unimax.eval.survival import model_survival
     from unimax.motion.builtin_clips import builtin_manifest
     from unimax.motion.motion_lib import MotionLib
     from unimax.viz.policy_video import record_policy
@@ -228,10 +227,7 @@ def step_shipped_controller(ctx: DemoContext) -> bool:
     ctx.log(f"the shipped controller {model} on every built-in clip for {steps / 30:.0f} s")
     for path in record_policy(str(model), lib, ctx.out / "shipped" / "builtin_controller", steps=steps, width=ctx.render.width, height=ctx.render.height):
         ctx.add_file(path)
-    cfg = EvalConfig()
-    space = load_skill_space(cfg, lib, [str(model)])
-    subject = load_subject(str(model), lib, space, cfg)
-    survival = run_survival(subject, lib, space, SurvivalConfig(steps=steps), log=ctx.log).metrics
+    survival = model_survival(str(model), lib, SurvivalConfig(steps=steps), log=ctx.log)
     per_clip = ", ".join(f"{name} {100 * v:.0f}%" for name, v in survival["per_clip"].items())
     ctx.sections.append(
         f"## Shipped built-in controller (`models/builtin`)\n\nConditioned on each clip's center u_i from its first frame for "

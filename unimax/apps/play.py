@@ -72,9 +72,9 @@ class PlayApp:
         self._build_scene()
         self._build_gui()
         position, look_at = self._camera_pose()
-        self.server.initial_camera.position = position  # what a new page starts from (then _on_connect, from where the character is)
+        self.server.initial_camera.position = position  # what a new page starts from (then _aim, from where the character is)
         self.server.initial_camera.look_at = look_at
-        self.server.on_client_connect(self._on_connect)
+        self.server.on_client_connect(self._aim)
 
     @property
     def url(self) -> str:
@@ -197,9 +197,6 @@ class PlayApp:
         side = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
         middle = np.array([pos[0], pos[1], 0.0]) + (0.5 * REFERENCE_OFFSET if self.world.simulated else 0.0) * side
         return middle + 3.4 * ahead + np.array([0.0, 0.0, 1.4]), middle + 0.7 * side + np.array([0.0, 0.0, 0.8])
-
-    def _on_connect(self, client) -> None:
-        self._aim(client)
 
     def _aim(self, client) -> None:
         """Point ``client``'s camera at the character (a new page, or after a reset, which moves the character back to the origin)."""

@@ -15,7 +15,8 @@ from dataclasses import dataclass
 
 import torch
 
-from unimax.eval.config import SurvivalConfig
+from unimax.eval.config import EvalConfig, SurvivalConfig
+from unimax.eval.loading import load_skill_space, load_subject
 from unimax.eval.rollout import StartSpec
 from unimax.eval.subjects import SkillSpace, Subject
 
@@ -59,3 +60,11 @@ def run_survival(subject: Subject, motion_lib, space: SkillSpace, cfg: SurvivalC
     }
     log(f"  survival: {100 * metrics['survival_rate']:.1f}% of {rows} rollouts stay up for {cfg.steps * dt:.0f} s (mean {metrics['mean_seconds_up']:.1f} s up)")
     return SurvivalResult(metrics)
+
+
+def model_survival(model: str, motion_lib, cfg: SurvivalConfig, sim_threads: int = 0, log=print) -> dict:
+    """:func:`run_survival` of a checkpoint or model folder with the skill centers it carries (the demo's
+    shipped-controller step and the shipped-model tests ask exactly this); returns the metrics."""
+    eval_cfg = EvalConfig(sim_threads=sim_threads)
+    space = load_skill_space(eval_cfg, motion_lib, [model])
+    return run_survival(load_subject(model, motion_lib, space, eval_cfg), motion_lib, space, cfg, log=log).metrics
