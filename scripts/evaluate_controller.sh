@@ -6,6 +6,7 @@
 #   survival         deterministic (and sampled) actions from each clip's first frame, 10 s
 #   completeness     the combo clips, u alone with progress-synchronized states (strict and literal rule)
 #   coverage         512 sphere embeddings x 600 steps against the dataset's frames
+#   locomotion       u_i from each clip's first frame: root travel speed, direction and turn against the clip's (not a paper protocol)
 # Each protocol writes OUT/<protocol>_<variant>/report.md and metrics.json; OUT/summary.md collects them.
 # EVAL_EXTRA adds arguments to every call (e.g. EVAL_EXTRA=--quick for a smoke run at small sizes).
 set -euo pipefail
@@ -42,6 +43,7 @@ else
 fi
 uv eval "$ckpt" --motions "$motions" --protocol "$protocols" --out "$out/completeness_coverage" --quiet \
   --set coverage.sources=[sphere]
+uv eval "$ckpt" --motions "$motions" --protocol locomotion --out "$out/locomotion" --quiet
 .venv/bin/python - "$out" <<'EOF'
 import json, sys
 from pathlib import Path
@@ -59,6 +61,11 @@ for m in sorted(out.glob("*/metrics.json")):
         if "completeness" in s:
             c = s["completeness"]
             lines.append(f"| completeness of {', '.join(c['clips'])} (strict, score > {c['min_score']}) | {100 * c['completeness']:.1f}% (literal rule {100 * c['completeness_literal']:.1f}%) |")
+        if "locomotion" in s:
+            v = s["locomotion"]
+            travel = f"{100 * v['travel_speed_ratio_mean']:.0f}%; {v['direction_error_mean_deg']:.0f}°" if v["moving_clips"] else "no measured clip travels; -"
+            lines.append(f"| locomotion from clip start, deterministic: travel speed / the clip's on {v['moving_clips']} moving clips; direction error; turn error (not a paper protocol) | "
+                         f"{travel}; {v['turn_error_mean_deg']:.0f}° |")
         if "coverage" in s:
             v = s["coverage"]["sources"]["sphere"]
             lines.append(f"| coverage, {metrics['config']['coverage']['num_rollouts']} sphere embeddings x {metrics['config']['coverage']['steps']} steps | {100 * v['coverage']:.1f}% |")

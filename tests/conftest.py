@@ -65,3 +65,14 @@ def ss12_model(sword_shield_dir, tmp_path_factory) -> tuple[str, str]:
     manifest = tmp_path_factory.mktemp("ss12") / "manifest.yaml"
     write_subset_manifest(str(sword_shield_dir), preset_clips("ss12"), manifest)
     return str(SS12_MODEL), str(manifest)
+
+
+class HoldZeroTargets:
+    """A policy holding PD targets at 0 rad on every hinge: the default pose, which stands (tests/test_sim_pd.py)."""
+
+    def __init__(self, character) -> None:
+        offset, scale = character.pd_target_offset_scale()
+        self.action = (-torch.as_tensor(offset) / torch.as_tensor(scale)).to(torch.float32)
+
+    def __call__(self, obs, z, clock):
+        return self.action.expand(obs.shape[0], -1)

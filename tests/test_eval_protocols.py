@@ -24,7 +24,7 @@ from unimax.eval.rollout import StartSpec, make_eval_env, rollout
 from unimax.eval.subjects import SkillSpace, reference_subject
 from unimax.eval.uniformity import run_uniformity
 
-from conftest import SS12_MODEL
+from conftest import SS12_MODEL, HoldZeroTargets
 
 BUILTIN = "unimax/motion/builtin/manifest.yaml"
 QUIET = lambda line: None  # noqa: E731
@@ -291,23 +291,12 @@ def test_config_rejects_nonsense():
     assert math.isclose(EvalConfig().score.constants().k_pose, 40.0)
 
 
-class _HoldZeroTargets:
-    """PD targets at 0 rad on every hinge: the default pose, which stands (tests/test_sim_pd.py)."""
-
-    def __init__(self, character) -> None:
-        offset, scale = character.pd_target_offset_scale()
-        self.action = (-torch.as_tensor(offset) / torch.as_tensor(scale)).to(torch.float32)
-
-    def __call__(self, obs, z, clock):
-        return self.action.expand(obs.shape[0], -1)
-
-
 def test_survival_counts_falls_with_the_training_rule(lib, encoder_space):
     from unimax.eval.subjects import PolicySubject
     from unimax.eval.survival import run_survival
 
     c = cfg("survival.steps=120", "survival.start=default").survival
-    stand = PolicySubject("stand", _HoldZeroTargets(lib.character), lib.character, lib, sim_threads=1)
+    stand = PolicySubject("stand", HoldZeroTargets(lib.character), lib.character, lib, sim_threads=1)
     up = run_survival(stand, lib, encoder_space, c, log=QUIET).metrics
     assert up["survival_rate"] == 1.0 and up["mean_seconds_up"] == pytest.approx(4.0)
     down = run_survival(reference_subject("zero", lib, sim_threads=1), lib, encoder_space, c, log=QUIET).metrics

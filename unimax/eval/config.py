@@ -14,7 +14,7 @@ from typing import Literal
 from unimax.config import ConfigError
 from unimax.eval.reconstruction import DEFAULT_KEY_CHUNK, DEFAULT_QUERY_CHUNK, ScoreConstants
 
-PROTOCOLS: tuple[str, ...] = ("coverage", "diversity", "completeness", "controllability", "survival", "uniformity")
+PROTOCOLS: tuple[str, ...] = ("coverage", "diversity", "completeness", "controllability", "survival", "locomotion", "uniformity")
 EmbeddingSource = Literal["sphere", "clip_features"]
 StartMode = Literal["default", "clip_start"]
 
@@ -106,6 +106,18 @@ class SurvivalConfig:
 
 
 @dataclass
+class LocomotionConfig:
+    """u_i from each clip's first frame for the clip's duration: root speed, travel direction and turn against the clip's."""
+
+    max_seconds: float = 5.0  # each clip's window: its duration, at most this
+    moving_speed: float = 0.3  # m/s; clips that travel slower are not scored on direction and speed ratio
+    sphere_rollouts: int = 256  # unit z uniform on the sphere, held from the default pose: what any constant skill reaches (0: skip)
+    progress: bool = True  # progress-synchronized states, as in training
+    rollouts_per_clip: int = 1  # a deterministic policy from one start makes one distinct rollout per clip
+    sampled_actions: bool = False  # draw Gaussian actions instead of the mean action
+
+
+@dataclass
 class UniformityConfig:
     """The paper's Section 7.3 measure on the encoder's centers (1000·n sphere points)."""
 
@@ -129,6 +141,7 @@ class EvalConfig:
     completeness: CompletenessConfig = field(default_factory=CompletenessConfig)
     controllability: ControllabilityConfig = field(default_factory=ControllabilityConfig)
     survival: SurvivalConfig = field(default_factory=SurvivalConfig)
+    locomotion: LocomotionConfig = field(default_factory=LocomotionConfig)
     uniformity: UniformityConfig = field(default_factory=UniformityConfig)
 
     def __post_init__(self) -> None:
@@ -143,6 +156,7 @@ class EvalConfig:
             "controllability.rollouts_per_clip": self.controllability.rollouts_per_clip,
             "survival.steps": self.survival.steps,
             "survival.rollouts_per_clip": self.survival.rollouts_per_clip,
+            "locomotion.rollouts_per_clip": self.locomotion.rollouts_per_clip,
             "uniformity.samples_per_center": self.uniformity.samples_per_center,
             "uniformity.repeats": self.uniformity.repeats,
             "score.histogram_bins": self.score.histogram_bins,
@@ -157,6 +171,9 @@ class EvalConfig:
             raise ConfigError(f"eval config: 'controllability.steps' must be >= 0 (0: automatic), got {self.controllability.steps}")
         if self.controllability.warmup_steps < 0:
             raise ConfigError(f"eval config: 'controllability.warmup_steps' must be >= 0, got {self.controllability.warmup_steps}")
+        if self.locomotion.max_seconds <= 0 or self.locomotion.moving_speed < 0 or self.locomotion.sphere_rollouts < 0:
+            raise ConfigError(f"eval config: 'locomotion.max_seconds' must be > 0 and 'locomotion.moving_speed', 'locomotion.sphere_rollouts' >= 0, got "
+                              f"{self.locomotion.max_seconds}, {self.locomotion.moving_speed}, {self.locomotion.sphere_rollouts}")
         if any(f <= 0 for f in self.score.sensitivity_factors):
             raise ConfigError(f"eval config: 'score.sensitivity_factors' must be positive, got {self.score.sensitivity_factors}")
         try:

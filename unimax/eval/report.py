@@ -19,6 +19,7 @@ from unimax.eval.config import PROTOCOLS, EvalConfig
 from unimax.eval.controllability import run_controllability
 from unimax.eval.coverage import run_coverage
 from unimax.eval.diversity import run_diversity
+from unimax.eval.locomotion import run_locomotion
 from unimax.eval.subjects import SkillSpace, Subject
 from unimax.eval.survival import run_survival
 from unimax.eval.uniformity import run_uniformity
@@ -80,6 +81,8 @@ def evaluate(
                 m["controllability"]["confusion"] = res.confusion.tolist()
         if "survival" in protocols:
             m["survival"] = run_survival(subject, motion_lib, space, cfg.survival, log=log, seed=cfg.seed).metrics
+        if "locomotion" in protocols:
+            m["locomotion"] = run_locomotion(subject, motion_lib, space, cfg.locomotion, log=log, seed=cfg.seed).metrics
         m["seconds"] = time.perf_counter() - t0
         metrics["subjects"][subject.name] = m
     if "uniformity" in protocols:
@@ -187,6 +190,10 @@ def summary_rows(metrics: dict) -> tuple[list[str], list[list[str]]]:
         row("controllability: mean per-clip accuracy (chance 1/n)", [_pct(get(n, "controllability", "balanced_accuracy")) for n in names], "not reported")
     if "survival" in metrics["protocols"]:
         row("survival: rollouts up for the whole episode", [_pct(get(n, "survival", "survival_rate")) for n in names], "not reported")
+    if "locomotion" in metrics["protocols"]:
+        row("locomotion: travel speed / the clip's, moving clips", [_pct(get(n, "locomotion", "travel_speed_ratio_mean")) for n in names], "not reported")
+        row("locomotion: travel direction error (degrees)", [_deg(get(n, "locomotion", "direction_error_mean_deg")) for n in names], "not reported")
+        row("locomotion: ground-speed error (m/s)", [_fmt(get(n, "locomotion", "ground_speed_error_mean")) for n in names], "not reported")
     u = metrics.get("uniformity")
     if u and "uniformity" in u:
         rows.append([f"uniformity: count std / var ({u['uniformity']['n']} distinct centers)", *[f"{u['uniformity']['std']:.1f} / {u['uniformity']['var']:.0f}"] * len(names),
@@ -196,6 +203,44 @@ def summary_rows(metrics: dict) -> tuple[list[str], list[list[str]]]:
 
 def _fmt(x) -> str:
     return "-" if x is None else f"{x:.3f}"
+
+
+def _deg(x) -> str:
+    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.0f}°"
+
+
+def _open_section(lines: list[str], title: str, protocol: dict) -> bool:
+    """Append a protocol's heading, and its reason when it was skipped; True when it has results to write."""
+    lines.append(f"### {title}")
+    if "skipped" in protocol:
+        lines.append(f"- skipped — {protocol['skipped']}")
+        return False
+    return True
+
+
+def _locomotion_lines(loco: dict) -> list[str]:
+    """The locomotion protocol's summary and its per-clip table (clip / rollout for each quantity)."""
+    lines = [
+        f"- u_i from each clip's first frame for its duration (at most {loco['max_seconds']:.0f} s), {'sampled' if loco['sampled_actions'] else 'deterministic'} actions: "
+        f"travel speed **{_pct(loco['travel_speed_ratio_mean'])}** of the clip's on {loco['moving_clips']} moving clips, direction error {_deg(loco['direction_error_mean_deg'])}, "
+        f"ground-speed error {_fmt(loco['ground_speed_error_mean'])} m/s, turn error {_deg(loco['turn_error_mean_deg'])}; {loco['rollouts_fallen']} rollout(s) fell inside their window (not measured)",
+        "",
+        "| clip | ground speed clip / rollout (m/s) | travel speed clip / rollout (m/s) | direction clip / rollout | turn clip / rollout |",
+        "|---|---|---|---|---|",
+    ]
+    sph = loco.get("sphere", {})
+    if "travel_speed_mean" in sph:
+        lines.insert(1, f"- {sph['rollouts']} unit z uniform on the sphere, held from the default pose without progress, seconds {sph['seconds'][0]:.0f}–{sph['seconds'][1]:.0f}: "
+                        f"travel speed {sph['travel_speed_mean']:.2f} m/s on average (90th percentile {sph['travel_speed_p90']:.2f}, fastest {sph['travel_speed_max']:.2f}); "
+                        f"heading turned {sph['turn_abs_mean_deg']:.0f}° on average; {sph['fallen']} fell")
+    for clip, e in loco["per_clip"].items():
+        r, p = e["reference"], e.get("rollout")
+        if p is None:
+            lines.append(f"| {clip} | {r['ground_speed']:.2f} / fell | {r['travel_speed']:.2f} / fell | {r['direction_deg']:+.0f}° / - | {r['turn_deg']:+.0f}° / - |")
+        else:
+            lines.append(f"| {clip} | {r['ground_speed']:.2f} / {p['ground_speed']:.2f} | {r['travel_speed']:.2f} / {p['travel_speed']:.2f} | "
+                         f"{r['direction_deg']:+.0f}° / {p['direction_deg']:+.0f}° | {r['turn_deg']:+.0f}° / {p['turn_deg']:+.0f}° |")
+    return lines
 
 
 def _pair(m: dict | None) -> str:
@@ -276,37 +321,32 @@ def format_report(metrics: dict) -> str:
             if "note" in comp:
                 lines.append(f"- note: {comp['note']}")
         ctl = m.get("controllability")
-        if ctl:
-            lines.append("### Controllability")
-            if "skipped" in ctl:
-                lines.append(f"- skipped — {ctl['skipped']}")
-            else:
+        if ctl and _open_section(lines, "Controllability", ctl):
+            lines.append(
+                f"- {ctl.get('rollouts_per_clip', 1)} rollout(s) of {ctl['steps']} steps per clip from the {'clip start' if ctl['start'] == 'clip_start' else 'default pose'}, "
+                f"{'sampled' if ctl.get('sampled_actions') else 'deterministic'} actions, progress-synchronized: {ctl['progress']}. "
+                f"Mean per-clip accuracy **{_pct(ctl.get('balanced_accuracy'))}** (chance {_pct(ctl.get('chance'))}); "
+                f"window accuracy (first performance of the skill) {_pct(ctl['accuracy'])} of {ctl['windows']} windows (ceiling with identical clips {_pct(ctl['ceiling'])}); "
+                f"excluding duplicates {_pct(ctl['accuracy_excl_duplicates'])}; duplicates merged {_pct(ctl['accuracy_duplicates_merged'])}; clips never recognized {ctl['clips_never_recognized']}; "
+                f"windows of later repetitions: {_pct(ctl['accuracy_repeats'])} of {ctl['windows_repeats']}; windows dropped after simulation failures: {ctl['windows_dropped_after_failures']}"
+            )
+            if "windows_fallen" in ctl:
                 lines.append(
-                    f"- {ctl.get('rollouts_per_clip', 1)} rollout(s) of {ctl['steps']} steps per clip from the {'clip start' if ctl['start'] == 'clip_start' else 'default pose'}, "
-                    f"{'sampled' if ctl.get('sampled_actions') else 'deterministic'} actions, progress-synchronized: {ctl['progress']}. "
-                    f"Mean per-clip accuracy **{_pct(ctl.get('balanced_accuracy'))}** (chance {_pct(ctl.get('chance'))}); "
-                    f"window accuracy (first performance of the skill) {_pct(ctl['accuracy'])} of {ctl['windows']} windows (ceiling with identical clips {_pct(ctl['ceiling'])}); "
-                    f"excluding duplicates {_pct(ctl['accuracy_excl_duplicates'])}; duplicates merged {_pct(ctl['accuracy_duplicates_merged'])}; clips never recognized {ctl['clips_never_recognized']}; "
-                    f"windows of later repetitions: {_pct(ctl['accuracy_repeats'])} of {ctl['windows_repeats']}; windows dropped after simulation failures: {ctl['windows_dropped_after_failures']}"
+                    f"- falls: {ctl['windows_fallen']} of {ctl['windows']} first-performance windows hold a fallen frame; on the upright ones "
+                    f"window accuracy {_pct(ctl['accuracy_upright'])}, mean per-clip {_pct(ctl['balanced_accuracy_upright'])} "
+                    f"({ctl['clips_without_upright_windows']} clip(s) without an upright window)"
                 )
-                if "windows_fallen" in ctl:
-                    lines.append(
-                        f"- falls: {ctl['windows_fallen']} of {ctl['windows']} first-performance windows hold a fallen frame; on the upright ones "
-                        f"window accuracy {_pct(ctl['accuracy_upright'])}, mean per-clip {_pct(ctl['balanced_accuracy_upright'])} "
-                        f"({ctl['clips_without_upright_windows']} clip(s) without an upright window)"
-                    )
         surv = m.get("survival")
-        if surv:
-            lines.append("### Survival")
-            if "skipped" in surv:
-                lines.append(f"- skipped — {surv['skipped']}")
-            else:
-                worst = sorted(surv["per_clip"].items(), key=lambda kv: kv[1])[:3]
-                lines.append(
-                    f"- {surv['rollouts_per_clip']} rollout(s) of {surv['seconds']:.0f} s per clip from the {'clip start' if surv['start'] == 'clip_start' else 'default pose'}, "
-                    f"{'sampled' if surv['sampled_actions'] else 'deterministic'} actions: **{_pct(surv['survival_rate'])}** never fall "
-                    f"(mean {surv['mean_seconds_up']:.1f} s up); lowest: " + ", ".join(f"{k} {_pct(v)}" for k, v in worst)
-                )
+        if surv and _open_section(lines, "Survival", surv):
+            worst = sorted(surv["per_clip"].items(), key=lambda kv: kv[1])[:3]
+            lines.append(
+                f"- {surv['rollouts_per_clip']} rollout(s) of {surv['seconds']:.0f} s per clip from the {'clip start' if surv['start'] == 'clip_start' else 'default pose'}, "
+                f"{'sampled' if surv['sampled_actions'] else 'deterministic'} actions: **{_pct(surv['survival_rate'])}** never fall "
+                f"(mean {surv['mean_seconds_up']:.1f} s up); lowest: " + ", ".join(f"{k} {_pct(v)}" for k, v in worst)
+            )
+        loco = m.get("locomotion")
+        if loco and _open_section(lines, "Locomotion (not a paper protocol)", loco):
+            lines += _locomotion_lines(loco)
         lines.append(f"\n({m['seconds']:.0f} s)")
     u = metrics.get("uniformity")
     if u:

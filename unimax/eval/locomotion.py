@@ -1,0 +1,214 @@
+"""Locomotion: does u_i move the character over the ground the way clip i does?
+
+Not one of the paper's protocols. Controllability asks the stage-1 encoder which clip a 2-s
+window looks like, and the encoder reads poses and velocities in the heading frame: a character
+that runs on the spot at a third of the clip's speed, or drifts while it should stand, can still
+be labelled with the right clip. A high-level policy that has to reach a target (location,
+strike) needs to know where each skill takes the character, so this protocol measures it.
+
+For each clip i, rollouts conditioned on u_i start from the clip's first frame (progress-
+synchronized, as in training) and run for the clip's duration, at most ``max_seconds``; the clip
+itself is measured over the same time. Four numbers per trajectory, all from the root:
+
+- ground speed: mean horizontal speed along the path (m/s);
+- travel speed: net horizontal displacement over the window / its duration (m/s);
+- travel direction: of that displacement, in degrees from the start heading (0 ahead, +90 left;
+  Sword&Shield's fighter stands turned, so its RunForward travels at about +49°);
+- turn: the heading change over the window (degrees, wrapped to ±180).
+
+A rollout that falls (or whose simulation blows up) inside its window is counted as fallen and
+not measured: a falling body travels too, and that is no skill. Direction errors are only scored for clips that travel at
+least ``moving_speed``; speed ratios (rollout travel speed / clip travel speed) likewise.
+
+What the whole skill space can reach (``sphere_rollouts`` > 0): unit z uniform on the sphere, held
+from the default pose without progress encoding (what a high-level policy's z̄/‖z̄‖ is), measured
+from the end of the first second (the start from standing) to ``max_seconds``: the distribution of
+travel speeds says how far any constant skill carries the character.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from unimax import rotations as rot
+from unimax.eval.config import LocomotionConfig
+from unimax.eval.rollout import StartSpec
+from unimax.eval.subjects import SkillSpace, Subject, sphere_embeddings
+
+Tensor = torch.Tensor
+
+
+@dataclass
+class LocomotionResult:
+    metrics: dict
+
+
+def wrap_degrees(angle: Tensor) -> Tensor:
+    """Angles in degrees wrapped to [-180, 180)."""
+    return torch.remainder(angle + 180.0, 360.0) - 180.0
+
+
+def heading_degrees(root_rot: Tensor) -> Tensor:
+    """The heading of xyzw root rotations (...,), in degrees from +x."""
+    cos, sin = rot.heading_cos_sin(root_rot)
+    return torch.rad2deg(torch.atan2(sin, cos))
+
+
+def travel_summary(root_pos: Tensor, root_rot: Tensor, dt: float, lengths: Tensor | None = None) -> dict[str, Tensor]:
+    """Ground speed, travel speed, travel direction and turn of N root paths (N, T+1, ·), start included.
+
+    ``lengths`` (N,) long: frames after the start that count (the rest, e.g. after a fall, are
+    ignored); default all T. Returns (N,) tensors; direction and turn in degrees.
+    """
+    n, t1 = root_pos.shape[:2]
+    steps = torch.full((n,), t1 - 1, dtype=torch.long) if lengths is None else lengths.long().clamp(1, t1 - 1)
+    xy = root_pos[..., :2].to(torch.float64)
+    step_len = (xy[:, 1:] - xy[:, :-1]).norm(dim=-1)  # (N, T)
+    counted = torch.arange(t1 - 1)[None, :] < steps[:, None]
+    seconds = steps.to(torch.float64) * dt
+    rows = torch.arange(n)
+    displacement = xy[rows, steps] - xy[:, 0]
+    cos, sin = rot.heading_cos_sin(root_rot[:, 0].to(torch.float64))
+    ahead = cos * displacement[:, 0] + sin * displacement[:, 1]
+    left = -sin * displacement[:, 0] + cos * displacement[:, 1]
+    return {
+        "ground_speed": (step_len * counted).sum(dim=1) / seconds,
+        "travel_speed": displacement.norm(dim=-1) / seconds,
+        "direction_deg": torch.rad2deg(torch.atan2(left, ahead)),
+        "turn_deg": wrap_degrees(heading_degrees(root_rot[rows, steps].to(torch.float64)) - heading_degrees(root_rot[:, 0].to(torch.float64))),
+    }
+
+
+def _mean_direction(direction_deg: Tensor) -> float:
+    """Circular mean of directions in degrees."""
+    a = torch.deg2rad(direction_deg)
+    return math.degrees(math.atan2(float(a.sin().mean()), float(a.cos().mean())))
+
+
+def run_locomotion(subject: Subject, motion_lib, space: SkillSpace, cfg: LocomotionConfig, dt: float = 1.0 / 30.0, log=print, seed: int = 0) -> LocomotionResult:
+    if space.centers is None:
+        log("  locomotion: skipped (no centers)")
+        return LocomotionResult({"skipped": "needs the Stage-1 centers (--encoder or a checkpoint that carries them)"})
+    n_clips = motion_lib.num_clips
+    durations = torch.as_tensor(motion_lib.durations, dtype=torch.float64)
+    clip_steps = torch.clamp(torch.floor(durations.clamp(max=cfg.max_seconds) / dt).long(), min=1)
+    steps = int(clip_steps.max())
+    clips = torch.arange(n_clips).repeat_interleave(cfg.rollouts_per_clip)
+    rows = clips.numel()
+    sampled = bool(cfg.sampled_actions and hasattr(subject, "sampling"))
+    actor = subject.sampling() if sampled else subject
+    z = space.clip_embeddings(clips, torch.Generator().manual_seed(seed))
+    start = StartSpec.reference(clips)
+    traj = actor.generate(z, start, steps, use_progress=torch.full((rows,), bool(cfg.progress)), record=("body_pos", "root_pos", "root_rot", "root_vel"))
+
+    times = torch.minimum(torch.arange(steps + 1, dtype=torch.float64)[None, :] * dt, durations[:, None])  # (clips, steps + 1)
+    ref = motion_lib.state(torch.arange(n_clips).repeat_interleave(steps + 1), times.reshape(-1))
+    ref_pos = ref.root_pos.reshape(n_clips, steps + 1, 3)
+    ref_rot = ref.root_rot.reshape(n_clips, steps + 1, 4)
+    ref_sum = travel_summary(ref_pos, ref_rot, dt, clip_steps)
+
+    # the rollout's path begins at its start state, the clip's first frame (not recorded by the rollout)
+    pos = torch.cat([ref_pos[clips, :1].to(traj.fields["root_pos"]), traj.fields["root_pos"]], dim=1)
+    rot_ = torch.cat([ref_rot[clips, :1].to(traj.fields["root_rot"]), traj.fields["root_rot"]], dim=1)
+    down = torch.zeros(rows, steps, dtype=torch.bool)
+    if traj.fallen is not None:
+        down |= traj.fallen
+    if traj.failed is not None:
+        down |= traj.failed
+    first_down = torch.where(down.any(dim=1), down.float().argmax(dim=1), torch.full((rows,), steps))
+    lengths = clip_steps[clips]
+    measured = first_down >= lengths
+    pol_sum = travel_summary(pos, rot_, dt, lengths)
+
+    per_clip: dict[str, dict] = {}
+    speed_err, ratios, dir_err, turn_err = [], [], [], []
+    for i, name in enumerate(motion_lib.clip_names):
+        sel = (clips == i) & measured
+        entry = {
+            "seconds": float(clip_steps[i]) * dt,
+            "reference": {k: float(v[i]) for k, v in ref_sum.items()},
+            "rollouts_measured": int(sel.sum()),
+            "rollouts_fallen": int(((clips == i) & ~measured).sum()),
+        }
+        if bool(sel.any()):
+            pol = {k: float(v[sel].mean()) for k, v in pol_sum.items() if k != "direction_deg"}
+            pol["direction_deg"] = _mean_direction(pol_sum["direction_deg"][sel])
+            entry["rollout"] = pol
+            ground_err = abs(pol["ground_speed"] - entry["reference"]["ground_speed"])
+            entry["ground_speed_error"] = ground_err
+            speed_err.append(ground_err)
+            t_err = float(wrap_degrees(pol_sum["turn_deg"][sel] - ref_sum["turn_deg"][i]).abs().mean())
+            entry["turn_error_deg"] = t_err
+            turn_err.append(t_err)
+            if entry["reference"]["travel_speed"] >= cfg.moving_speed:
+                entry["travel_speed_ratio"] = pol["travel_speed"] / entry["reference"]["travel_speed"]
+                d_err = float(wrap_degrees(pol_sum["direction_deg"][sel] - ref_sum["direction_deg"][i]).abs().mean())
+                entry["direction_error_deg"] = d_err
+                ratios.append(entry["travel_speed_ratio"])
+                dir_err.append(d_err)
+        per_clip[name] = entry
+
+    if cfg.sphere_rollouts > 0:
+        sphere = _sphere_travel(actor, space, cfg, dt, seed)
+    else:
+        sphere = {"skipped": "locomotion.sphere_rollouts = 0"}
+
+    def mean(values: list[float]) -> float:
+        return sum(values) / len(values) if values else float("nan")
+
+    metrics = {
+        "max_seconds": cfg.max_seconds,
+        "rollouts_per_clip": cfg.rollouts_per_clip,
+        "sampled_actions": sampled,
+        "progress": cfg.progress,
+        "moving_speed": cfg.moving_speed,
+        "skill_embeddings": space.describe_clip_embeddings(),
+        "moving_clips": len(ratios),
+        "travel_speed_ratio_mean": mean(ratios),
+        "direction_error_mean_deg": mean(dir_err),
+        "ground_speed_error_mean": mean(speed_err),
+        "turn_error_mean_deg": mean(turn_err),
+        "rollouts_fallen": int((~measured).sum()),
+        "per_clip": per_clip,
+        "sphere": sphere,
+    }
+    log(f"  locomotion: travel speed {100 * metrics['travel_speed_ratio_mean']:.0f}% of the clips' on {len(ratios)} moving clips, "
+        f"direction error {metrics['direction_error_mean_deg']:.0f}°, ground-speed error {metrics['ground_speed_error_mean']:.2f} m/s, "
+        f"turn error {metrics['turn_error_mean_deg']:.0f}°; {metrics['rollouts_fallen']} of {rows} rollouts fell")
+    sph = metrics["sphere"]
+    if "travel_speed_mean" in sph:
+        log(f"  locomotion: {sph['rollouts']} sphere z from the default pose travel {sph['travel_speed_mean']:.2f} m/s on average "
+            f"(90th percentile {sph['travel_speed_p90']:.2f}, fastest {sph['travel_speed_max']:.2f})")
+    return LocomotionResult(metrics)
+
+
+def _sphere_travel(actor: Subject, space: SkillSpace, cfg: LocomotionConfig, dt: float, seed: int) -> dict:
+    """Travel of unit z uniform on the sphere, held from the default pose without progress, after the first second."""
+    n, steps = cfg.sphere_rollouts, max(int(round(cfg.max_seconds / dt)), 2)
+    skip = min(int(round(1.0 / dt)), steps - 1)
+    z = sphere_embeddings(n, space.dim, torch.Generator().manual_seed(seed + 1))
+    traj = actor.generate(z, StartSpec.default(n), steps, use_progress=torch.zeros(n, dtype=torch.bool), record=("body_pos", "root_pos", "root_rot", "root_vel"))
+    if traj.fallen is None:
+        return {"skipped": "a kinematic subject does not follow z"}
+    down = torch.zeros(n, steps, dtype=torch.bool)
+    for mask in (traj.fallen, traj.failed):
+        if mask is not None:
+            down |= mask
+    up = ~down.any(dim=1)
+    if not bool(up.any()):
+        return {"rollouts": n, "fallen": n, "seconds": [skip * dt, steps * dt]}
+    s = travel_summary(traj.fields["root_pos"][up, skip - 1:], traj.fields["root_rot"][up, skip - 1:], dt)
+    v = s["travel_speed"]
+    return {
+        "rollouts": n,
+        "fallen": int((~up).sum()),
+        "seconds": [skip * dt, steps * dt],
+        "travel_speed_mean": float(v.mean()),
+        "travel_speed_p90": float(v.quantile(0.9)),
+        "travel_speed_max": float(v.max()),
+        "ground_speed_mean": float(s["ground_speed"].mean()),
+        "turn_abs_mean_deg": float(s["turn_deg"].abs().mean()),
+    }
