@@ -96,9 +96,43 @@ def test_trainer_adds_the_weighted_tracking_reward(builtin_encoder, tmp_path):  
     torch.testing.assert_close(x["frame"][-1][kept], trainer.env.disc_obs[kept, 0])
 
 
-def test_tracking_needs_unimax(tmp_path):
+@pytest.mark.parametrize("key", ["tracking_weight", "travel_weight"])
+def test_tracking_needs_unimax(tmp_path, key):
     from unimax.config import ConfigError, load_config
     from unimax.learning.unimax_config import UniMaxConfig
 
-    with pytest.raises(ConfigError, match="tracking_weight needs method=unimax"):
-        load_config(UniMaxConfig, "cpu-ss12-calm", ["disc.tracking_weight=1.0", f"out={tmp_path}"])
+    with pytest.raises(ConfigError, match=f"{key} needs method=unimax"):
+        load_config(UniMaxConfig, "cpu-ss12-calm", [f"disc.{key}=1.0", f"out={tmp_path}"])
+
+
+def test_trainer_adds_the_weighted_travel_reward_alone(builtin_encoder, tmp_path):  # noqa: F811
+    """With only disc.travel_weight on, the buffer holds style + w · r_travel, and no tracking term."""
+    trainer = UniMaxTrainer(_config(builtin_encoder, tmp_path, "disc.travel_weight=0.7", "disc.travel_scale=0.5"), quiet=True)
+    trainer.collect()
+    style = trainer.compute_rewards()
+    x = trainer.buffer.extras
+    clips = torch.stack(trainer._step_clips).flatten()
+    expected = trainer.tracking.travel(x["frame"].flatten(0, 1), clips, x["motion_time"].flatten().double(), x["on_center"].flatten() > 0.5, 0.5)
+    torch.testing.assert_close(trainer.buffer.rewards, style + 0.7 * expected.reshape(style.shape))
+    assert "travel_reward" in trainer.source_stats and "tracking_reward" not in trainer.source_stats
+
+
+def test_travel_reward_reads_ground_velocity_and_yaw_rate_only(warrior, builtin_lib):
+    """r_travel = exp(-scale·(|Δv_xy|² + Δω_z²)) by hand; vertical velocity and roll/pitch rates do not count."""
+    track = TrackingReward(builtin_lib, warrior)
+    parts = discriminator_frame_layout(warrior)
+    clips = torch.tensor([0, 1, 2])
+    times = torch.tensor([0.5, 0.5, 0.5], dtype=torch.float64)
+    ref = track.reference(clips, times)
+    moved = ref.clone()
+    vel, ang = parts["root_vel"].start, parts["root_ang_vel"].start
+    moved[0, vel] += 0.5  # 0.5 m/s ahead
+    moved[0, ang + 2] += 0.3  # 0.3 rad/s of yaw: error 0.25 + 0.09
+    moved[1, vel + 2] += 1.0  # vertical velocity and roll rate: not travel
+    moved[1, ang] += 1.0
+    moved[2, vel + 1] += 1.0  # 1 m/s sideways, but not center-conditioned: unpaid
+    on_center = torch.tensor([True, True, False])
+    r = track.travel(moved, clips, times, on_center, scale=2.0)
+    assert r.tolist() == pytest.approx([math.exp(-2.0 * 0.34), 1.0, 0.0], abs=1e-5)
+    late = track.travel(ref, clips, times + 100.0, torch.ones(3, dtype=torch.bool), scale=2.0)
+    assert late.tolist() == [0.0, 0.0, 0.0]  # after the clip's end the progress encoding is void: unpaid

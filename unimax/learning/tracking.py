@@ -15,7 +15,12 @@ with e_pose = ½ Σ_joints ‖Δ tan-norm‖² (≈ Σ θ², the squared joint-r
 policy that flails (velocities far off) is still paid for its pose. ``sharpness`` multiplies
 every scale (1 = DeepMimic's).
 
-It is paid only while t is inside the clip (after its end the progress encoding is void and the
+A second, separate term (``disc.travel_weight``; docs/EXPERIMENTS.md, "what controllability does not
+see: travel") rewards travelling like the clip: r_travel = exp(−scale·(‖Δv_xy‖² + Δω_z²)) on the
+root's horizontal velocity in the heading frame and its yaw rate, the two things a policy can get
+wrong while every pose matches (running on the spot, drifting round while it stands).
+
+Both are paid only while t is inside the clip (after its end the progress encoding is void and the
 policy is no longer told where it should be) and never for vMF-conditioned environments, which
 keep the style reward alone. docs/EXPERIMENTS.md says why it exists: at CPU budgets the style
 reward alone teaches neither balance nor obedience to z fast enough.
@@ -71,9 +76,20 @@ class TrackingReward:
         errors = tracking_errors(self.character, frames, self.reference(clips.long(), times))
         return {name: torch.exp(-self.sharpness * TERMS[name][1] * e) for name, e in errors.items()}
 
+    def paid(self, clips: Tensor, times: Tensor, on_center: Tensor) -> Tensor:
+        """(N,) bool: center-conditioned and the motion time inside the clip."""
+        return on_center.bool() & (times.to(torch.float64) <= self.lib.durations[clips.long()])
+
     def __call__(self, frames: Tensor, clips: Tensor, times: Tensor, on_center: Tensor) -> Tensor:
         """(N,) reward in [0, 1]: 0 for vMF-conditioned environments and after the clip's end."""
-        clips = clips.long()
-        paid = on_center.bool() & (times.to(torch.float64) <= self.lib.durations[clips])
-        reward = sum(TERMS[name][0] * term for name, term in self.terms(frames, clips, times).items())
-        return torch.where(paid, reward, torch.zeros_like(reward))
+        reward = sum(TERMS[name][0] * term for name, term in self.terms(frames, clips.long(), times).items())
+        return torch.where(self.paid(clips, times, on_center), reward, torch.zeros_like(reward))
+
+    def travel(self, frames: Tensor, clips: Tensor, times: Tensor, on_center: Tensor, scale: float) -> Tensor:
+        """(N,) r_travel in [0, 1] where paid (0 elsewhere): the heading-frame ground velocity and yaw rate against the clip's."""
+        parts = discriminator_frame_layout(self.character)
+        ref = self.reference(clips.long(), times)
+        vel, ang = parts["root_vel"].start, parts["root_ang_vel"].start
+        error = (frames[:, vel:vel + 2] - ref[:, vel:vel + 2]).square().sum(-1) + (frames[:, ang + 2] - ref[:, ang + 2]).square()
+        reward = torch.exp(-scale * error)
+        return torch.where(self.paid(clips, times, on_center), reward, torch.zeros_like(reward))

@@ -82,6 +82,11 @@ class DiscriminatorTrainConfig:
     # reward for center-conditioned episodes")
     tracking_weight: float = 0.0
     tracking_sharpness: float = 1.0  # multiplies every term's scale (1 = DeepMimic's; 0.1 leaves a gradient for an untrained policy)
+    # weight of a travel reward for the same environments (0 = off; not the paper's): exp(-travel_scale ·
+    # (|heading-frame ground velocity - the clip's|² + (yaw rate - the clip's)²)), paid while the motion time
+    # is inside the clip (unimax.learning.tracking; docs/EXPERIMENTS.md, "what controllability does not see")
+    travel_weight: float = 0.0
+    travel_scale: float = 1.0  # 1/(m/s)²: a 1 m/s error pays exp(-1) = 0.37
 
 
 def _check_latent_steps(section: str, low: int, high: int) -> None:
@@ -149,7 +154,10 @@ class UniMaxConfig:
                 raise ConfigError("case: focal_forget_rate and focal_alpha must be in (0, 1], focal_floor in [0, 1]")
         if self.disc.tracking_weight < 0.0 or self.disc.tracking_sharpness <= 0.0:
             raise ConfigError(f"disc.tracking_weight must be >= 0 and disc.tracking_sharpness > 0, got {self.disc.tracking_weight}, {self.disc.tracking_sharpness}")
-        if self.disc.tracking_weight > 0.0 and self.method != "unimax":
-            raise ConfigError(f"disc.tracking_weight needs method=unimax (it rewards center-conditioned environments), got method={self.method}")
+        if self.disc.travel_weight < 0.0 or self.disc.travel_scale <= 0.0:
+            raise ConfigError(f"disc.travel_weight must be >= 0 and disc.travel_scale > 0, got {self.disc.travel_weight}, {self.disc.travel_scale}")
+        for key in ("tracking_weight", "travel_weight"):
+            if getattr(self.disc, key) > 0.0 and self.method != "unimax":
+                raise ConfigError(f"disc.{key} needs method=unimax (it rewards center-conditioned environments), got method={self.method}")
         if not 0.0 <= self.networks.disc_dropout < 1.0:
             raise ConfigError(f"networks.disc_dropout must be in [0, 1), got {self.networks.disc_dropout}")

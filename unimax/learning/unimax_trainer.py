@@ -140,7 +140,8 @@ class UniMaxTrainer:
         disc_dim = self.disc.sample_dim
         self.replay = PolicySampleReplay(cfg.disc.replay_capacity, disc_dim, e_disc, keep_prob=cfg.disc.replay_keep_prob)
         # the imitation reward (not the paper's; off unless disc.tracking_weight > 0) needs each step's newest frame, time and conditioning
-        self.tracking = TrackingReward(self.lib, character, cfg.disc.tracking_sharpness) if cfg.disc.tracking_weight > 0.0 else None
+        imitating = cfg.disc.tracking_weight > 0.0 or cfg.disc.travel_weight > 0.0
+        self.tracking = TrackingReward(self.lib, character, cfg.disc.tracking_sharpness) if imitating else None
         tracking_extras = {"frame": (self.env.disc_obs_size,), "motion_time": (), "on_center": ()} if self.tracking else {}
         self.buffer = RolloutBuffer(
             cfg.horizon, n, self.env.obs_size, self.env.num_actions, e,
@@ -231,17 +232,25 @@ class UniMaxTrainer:
         return rewards
 
     def tracking_reward(self) -> Tensor:
-        """``disc.tracking_weight`` · r_track (T, N) of the rollout (zeros when off); see :mod:`unimax.learning.tracking`."""
-        buf = self.buffer
+        """``disc.tracking_weight`` · r_track + ``disc.travel_weight`` · r_travel (T, N) of the rollout (zeros when
+        both are off); see :mod:`unimax.learning.tracking`."""
+        buf, cfg = self.buffer, self.cfg.disc
+        total = torch.zeros(buf.num_steps, buf.num_envs)
         if self.tracking is None:
-            return torch.zeros(buf.num_steps, buf.num_envs)
+            return total
         x = buf.extras
-        clips = torch.stack(self._step_clips)
-        r = self.tracking(x["frame"].flatten(0, 1), clips.flatten(), x["motion_time"].flatten().to(torch.float64), x["on_center"].flatten() > 0.5)
-        paid = r > 0
-        self.source_stats["tracking_reward"] = float(r[paid].mean()) if bool(paid.any()) else 0.0  # mean over paid steps
+        frames, clips = x["frame"].flatten(0, 1), torch.stack(self._step_clips).flatten()
+        times, on_center = x["motion_time"].flatten().to(torch.float64), x["on_center"].flatten() > 0.5
+        paid = self.tracking.paid(clips, times, on_center)
         self.source_stats["tracking_paid"] = float(paid.to(torch.float32).mean())
-        return self.cfg.disc.tracking_weight * r.reshape(buf.num_steps, buf.num_envs)
+        terms = {"tracking_reward": (cfg.tracking_weight, lambda: self.tracking(frames, clips, times, on_center)),
+                 "travel_reward": (cfg.travel_weight, lambda: self.tracking.travel(frames, clips, times, on_center, cfg.travel_scale))}
+        for name, (weight, compute) in terms.items():
+            if weight > 0.0:
+                r = compute()
+                self.source_stats[name] = float(r[paid].mean()) if bool(paid.any()) else 0.0  # mean over paid steps
+                total += weight * r.reshape(buf.num_steps, buf.num_envs)
+        return total
 
     def alive_bonus(self, root_height: Tensor) -> Tensor:
         """``disc.alive_bonus`` on every step whose root is at least ``disc.alive_min_root_height`` high."""
