@@ -7,10 +7,13 @@ tests read, TensorBoard is for people who prefer it (optional dependency).
 from __future__ import annotations
 
 import csv
+import io
 import time
 from pathlib import Path
 
 from tqdm import tqdm
+
+from unimax.atomic import atomic_write_text
 
 
 class RunLog:
@@ -67,12 +70,28 @@ class RunLog:
             self._csv_fields = list(row)
             with open(self._csv_path, "w", newline="") as f:
                 csv.DictWriter(f, self._csv_fields).writeheader()
+        elif any(k not in self._csv_fields for k in row):
+            self._widen_csv([k for k in row if k not in self._csv_fields])
         with open(self._csv_path, "a", newline="") as f:
             csv.DictWriter(f, self._csv_fields, extrasaction="ignore").writerow(row)
         if self._writer is not None:
             for k, v in values.items():
                 self._writer.add_scalar(k, float(v), step)
         self.text(" ".join(f"{k}={float(v):.4g}" for k, v in row.items()))
+
+    def _widen_csv(self, new_fields: list[str]) -> None:
+        """Rewrite scalars.csv with ``new_fields`` added to its header (earlier rows leave them empty).
+
+        A run resumed with a setting that logs more (e.g. a reward term switched on) would otherwise
+        lose those columns for the rest of the run."""
+        with open(self._csv_path, newline="") as f:
+            rows = list(csv.DictReader(f))
+        self._csv_fields = [*self._csv_fields, *new_fields]
+        out = io.StringIO()
+        writer = csv.DictWriter(out, self._csv_fields)
+        writer.writeheader()
+        writer.writerows(rows)
+        atomic_write_text(self._csv_path, out.getvalue())
 
     def per_clip(self, step: int, clip_names: list[str], episodes: dict) -> None:
         """Append per-clip style reward and episode length to ``per_clip.csv`` (long format)."""
