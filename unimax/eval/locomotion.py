@@ -82,6 +82,15 @@ def travel_summary(root_pos: Tensor, root_rot: Tensor, dt: float, lengths: Tenso
     }
 
 
+def _down(traj) -> Tensor:
+    """(N, T) bool: the character had fallen, or its simulation blew up, at that step."""
+    down = torch.zeros(traj.num, traj.steps, dtype=torch.bool)
+    for mask in (traj.fallen, traj.failed):
+        if mask is not None:
+            down |= mask
+    return down
+
+
 def _mean_direction(direction_deg: Tensor) -> float:
     """Circular mean of directions in degrees."""
     a = torch.deg2rad(direction_deg)
@@ -113,11 +122,7 @@ def run_locomotion(subject: Subject, motion_lib, space: SkillSpace, cfg: Locomot
     # the rollout's path begins at its start state, the clip's first frame (not recorded by the rollout)
     pos = torch.cat([ref_pos[clips, :1].to(traj.fields["root_pos"]), traj.fields["root_pos"]], dim=1)
     rot_ = torch.cat([ref_rot[clips, :1].to(traj.fields["root_rot"]), traj.fields["root_rot"]], dim=1)
-    down = torch.zeros(rows, steps, dtype=torch.bool)
-    if traj.fallen is not None:
-        down |= traj.fallen
-    if traj.failed is not None:
-        down |= traj.failed
+    down = _down(traj)
     first_down = torch.where(down.any(dim=1), down.float().argmax(dim=1), torch.full((rows,), steps))
     lengths = clip_steps[clips]
     measured = first_down >= lengths
@@ -193,11 +198,7 @@ def _sphere_travel(actor: Subject, space: SkillSpace, cfg: LocomotionConfig, dt:
     traj = actor.generate(z, StartSpec.default(n), steps, use_progress=torch.zeros(n, dtype=torch.bool), record=("body_pos", "root_pos", "root_rot", "root_vel"))
     if traj.fallen is None:
         return {"skipped": "a kinematic subject does not follow z"}
-    down = torch.zeros(n, steps, dtype=torch.bool)
-    for mask in (traj.fallen, traj.failed):
-        if mask is not None:
-            down |= mask
-    up = ~down.any(dim=1)
+    up = ~_down(traj).any(dim=1)
     if not bool(up.any()):
         return {"rollouts": n, "fallen": n, "seconds": [skip * dt, steps * dt]}
     s = travel_summary(traj.fields["root_pos"][up, skip - 1:], traj.fields["root_rot"][up, skip - 1:], dt)
