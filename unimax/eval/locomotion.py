@@ -51,12 +51,6 @@ def wrap_degrees(angle: Tensor) -> Tensor:
     return torch.remainder(angle + 180.0, 360.0) - 180.0
 
 
-def heading_degrees(root_rot: Tensor) -> Tensor:
-    """The heading of xyzw root rotations (...,), in degrees from +x."""
-    cos, sin = rot.heading_cos_sin(root_rot)
-    return torch.rad2deg(torch.atan2(sin, cos))
-
-
 def travel_summary(root_pos: Tensor, root_rot: Tensor, dt: float, lengths: Tensor | None = None) -> dict[str, Tensor]:
     """Ground speed, travel speed, travel direction and turn of N root paths (N, T+1, ·), start included.
 
@@ -65,20 +59,20 @@ def travel_summary(root_pos: Tensor, root_rot: Tensor, dt: float, lengths: Tenso
     """
     n, t1 = root_pos.shape[:2]
     steps = torch.full((n,), t1 - 1, dtype=torch.long) if lengths is None else lengths.long().clamp(1, t1 - 1)
-    xy = root_pos[..., :2].to(torch.float64)
-    step_len = (xy[:, 1:] - xy[:, :-1]).norm(dim=-1)  # (N, T)
+    ground = root_pos.to(torch.float64) * torch.tensor([1.0, 1.0, 0.0], dtype=torch.float64)  # the path on the ground plane
+    q = root_rot.to(torch.float64)
+    step_len = (ground[:, 1:] - ground[:, :-1]).norm(dim=-1)  # (N, T)
     counted = torch.arange(t1 - 1)[None, :] < steps[:, None]
     seconds = steps.to(torch.float64) * dt
     rows = torch.arange(n)
-    displacement = xy[rows, steps] - xy[:, 0]
-    cos, sin = rot.heading_cos_sin(root_rot[:, 0].to(torch.float64))
-    ahead = cos * displacement[:, 0] + sin * displacement[:, 1]
-    left = -sin * displacement[:, 0] + cos * displacement[:, 1]
+    displacement = ground[rows, steps] - ground[:, 0]
+    cos, sin = rot.heading_cos_sin(q[:, 0])
+    local = rot.rotate_about_z(displacement, cos, -sin)  # in the start heading frame: x ahead, y left
     return {
         "ground_speed": (step_len * counted).sum(dim=1) / seconds,
         "travel_speed": displacement.norm(dim=-1) / seconds,
-        "direction_deg": torch.rad2deg(torch.atan2(left, ahead)),
-        "turn_deg": wrap_degrees(heading_degrees(root_rot[rows, steps].to(torch.float64)) - heading_degrees(root_rot[:, 0].to(torch.float64))),
+        "direction_deg": torch.rad2deg(torch.atan2(local[:, 1], local[:, 0])),
+        "turn_deg": wrap_degrees(torch.rad2deg(rot.heading_angle(q[rows, steps]) - rot.heading_angle(q[:, 0]))),
     }
 
 

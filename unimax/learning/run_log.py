@@ -70,8 +70,8 @@ class RunLog:
             self._csv_fields = list(row)
             with open(self._csv_path, "w", newline="") as f:
                 csv.DictWriter(f, self._csv_fields).writeheader()
-        elif any(k not in self._csv_fields for k in row):
-            self._widen_csv([k for k in row if k not in self._csv_fields])
+        elif new_fields := [k for k in row if k not in self._csv_fields]:
+            self._widen_csv(new_fields)
         with open(self._csv_path, "a", newline="") as f:
             csv.DictWriter(f, self._csv_fields, extrasaction="ignore").writerow(row)
         if self._writer is not None:
