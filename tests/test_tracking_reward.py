@@ -10,7 +10,7 @@ import torch
 from unimax.envs.character_env import CharacterEnv
 from unimax.envs.config import CharacterEnvConfig
 from unimax.envs.observations import discriminator_frame_layout
-from unimax.learning.tracking import TERMS, TrackingReward
+from unimax.learning.tracking import TERMS, TrackingReward, TravelWindow
 from unimax.learning.unimax_trainer import BUILTIN_MANIFEST, UniMaxTrainer
 from unimax.motion.motion_lib import MotionLib
 
@@ -136,3 +136,62 @@ def test_travel_reward_reads_ground_velocity_and_yaw_rate_only(warrior, builtin_
     assert r.tolist() == pytest.approx([math.exp(-2.0 * 0.34), 1.0, 0.0], abs=1e-5)
     late = track.travel(ref, clips, times + 100.0, torch.ones(3, dtype=torch.bool), scale=2.0)
     assert late.tolist() == [0.0, 0.0, 0.0]  # after the clip's end the progress encoding is void: unpaid
+
+
+def _oscillating(steps: int, period: int, phase: float) -> torch.Tensor:
+    """(steps, 1, 3) forward speed 1 + sin, sideways 0, yaw rate sin: a gait cycle of ``period`` steps."""
+    k = torch.arange(steps, dtype=torch.float32)
+    wave = torch.sin(2.0 * math.pi * k / period + phase)
+    return torch.stack([1.0 + wave, torch.zeros(steps), wave], dim=-1)[:, None]
+
+
+def test_travel_window_pays_a_gait_out_of_phase_that_travels_like_the_clip():
+    """Antiphase oscillations with equal means: ~0 frame by frame, exactly 1 at each whole cycle of the running mean."""
+    sim, ref = _oscillating(30, 10, 0.0), _oscillating(30, 10, math.pi)
+    paid, dones = torch.ones(30, 1, dtype=torch.bool), torch.zeros(30, 1, dtype=torch.bool)
+    r = TravelWindow(1, window=1.0, control_dt=1.0 / 30.0)(sim, ref, paid, dones, scale=1.0)
+    for cycle_end in (9, 19, 29):  # the mean of whole cycles: (1, 0, 0) for both
+        assert float(r[cycle_end, 0]) == pytest.approx(1.0, abs=1e-5)
+    frame_by_frame = torch.exp(-(sim - ref).square().sum(-1))
+    assert float(frame_by_frame.mean()) < 0.3 < float(r.mean())
+
+
+def test_travel_window_constant_error_resets_at_episode_ends_and_carries_across_rollouts():
+    """A constant 1 m/s error pays exp(−scale); an episode end starts the mean afresh; two rollouts = one."""
+    sim = torch.tensor([1.0, 0.0, 0.0]).expand(10, 2, 3).clone()
+    ref = torch.tensor([2.0, 0.0, 0.0]).expand(10, 2, 3).clone()
+    sim[5:, 1] = ref[5:, 1]  # env 1 is reset after step 4 and tracks exactly from then on
+    paid = torch.ones(10, 2, dtype=torch.bool)
+    dones = torch.zeros(10, 2, dtype=torch.bool)
+    dones[4, 1] = True
+    whole = TravelWindow(2, 0.5, 1.0 / 30.0)(sim, ref, paid, dones, scale=0.5)
+    assert whole[:, 0].tolist() == pytest.approx([math.exp(-0.5)] * 10)
+    assert whole[5:, 1].tolist() == pytest.approx([1.0] * 5)  # nothing of the old episode's error is left
+    split = TravelWindow(2, 0.5, 1.0 / 30.0)
+    halves = torch.cat([split(sim[:5], ref[:5], paid[:5], dones[:5], 0.5), split(sim[5:], ref[5:], paid[5:], dones[5:], 0.5)])
+    torch.testing.assert_close(halves, whole)
+
+
+def test_travel_window_pays_nothing_unpaid_and_becomes_a_moving_average():
+    """Unpaid steps pay 0 and restart the mean; after the window the mean is an EMA with rate dt/window."""
+    window = TravelWindow(1, window=2.0 / 30.0, control_dt=1.0 / 30.0)  # rate 1/2 once two steps are in
+    sim = torch.tensor([[0.0, 0, 0], [4.0, 0, 0], [2.0, 0, 0], [8.0, 0, 0], [0.0, 0, 0]])[:, None]
+    ref = torch.zeros(5, 1, 3)
+    paid = torch.tensor([False, True, True, True, True])[:, None]
+    r = window(sim, ref, paid, torch.zeros(5, 1, dtype=torch.bool), scale=0.01)
+    means = [4.0, 3.0, 5.5, 2.75]  # 4; (4+2)/2; 3 + (8-3)/2; 5.5 + (0-5.5)/2
+    assert r[:, 0].tolist() == pytest.approx([0.0] + [math.exp(-0.01 * m * m) for m in means])
+
+
+def test_trainer_pays_the_windowed_travel_reward(builtin_encoder, tmp_path):  # noqa: F811
+    """disc.travel_window > 0: the buffer holds style + w · the running-mean r_travel of the rollout's own frames."""
+    trainer = UniMaxTrainer(_config(builtin_encoder, tmp_path, "disc.travel_weight=0.7", "disc.travel_window=0.5"), quiet=True)
+    trainer.collect()
+    style = trainer.compute_rewards()
+    x, t, n = trainer.buffer.extras, trainer.buffer.num_steps, trainer.buffer.num_envs
+    clips, times, on_center = torch.stack(trainer._step_clips).flatten(), x["motion_time"].flatten().double(), x["on_center"].flatten() > 0.5
+    sim, ref = trainer.tracking.travel_velocities(x["frame"].flatten(0, 1), clips, times)
+    paid = trainer.tracking.paid(clips, times, on_center).reshape(t, n)
+    expected = TravelWindow(n, 0.5, trainer.env.dt)(sim.reshape(t, n, 3), ref.reshape(t, n, 3), paid, trainer.buffer.dones > 0.5, 1.0)
+    torch.testing.assert_close(trainer.buffer.rewards, style + 0.7 * expected)
+    assert bool(paid.any()) and 0.0 < trainer.source_stats["travel_reward"] <= 1.0

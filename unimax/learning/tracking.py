@@ -85,11 +85,53 @@ class TrackingReward:
         reward = sum(TERMS[name][0] * term for name, term in self.terms(frames, clips.long(), times).items())
         return torch.where(self.paid(clips, times, on_center), reward, torch.zeros_like(reward))
 
-    def travel(self, frames: Tensor, clips: Tensor, times: Tensor, on_center: Tensor, scale: float) -> Tensor:
-        """(N,) r_travel in [0, 1] where paid (0 elsewhere): the heading-frame ground velocity and yaw rate against the clip's."""
+    def travel_velocities(self, frames: Tensor, clips: Tensor, times: Tensor) -> tuple[Tensor, Tensor]:
+        """(N, 3) each: the root's heading-frame ground velocity (x, y) and yaw rate, of the frames and of the clip at each time."""
         parts = discriminator_frame_layout(self.character)
         ref = self.reference(clips.long(), times)
         vel, ang = parts["root_vel"].start, parts["root_ang_vel"].start
-        error = (frames[:, vel:vel + 2] - ref[:, vel:vel + 2]).square().sum(-1) + (frames[:, ang + 2] - ref[:, ang + 2]).square()
-        reward = torch.exp(-scale * error)
-        return torch.where(self.paid(clips, times, on_center), reward, torch.zeros_like(reward))
+
+        def pick(x: Tensor) -> Tensor:
+            return torch.cat([x[:, vel:vel + 2], x[:, ang + 2:ang + 3]], dim=-1)
+
+        return pick(frames), pick(ref)
+
+    def travel(self, frames: Tensor, clips: Tensor, times: Tensor, on_center: Tensor, scale: float) -> Tensor:
+        """(N,) r_travel in [0, 1] where paid (0 elsewhere), frame by frame."""
+        sim, ref = self.travel_velocities(frames, clips, times)
+        return torch.where(self.paid(clips, times, on_center), travel_reward(sim, ref, scale), torch.zeros(len(sim)))
+
+
+def travel_reward(sim: Tensor, ref: Tensor, scale: float) -> Tensor:
+    """exp(−scale·(‖Δv_xy‖² + Δω_z²)) of (…, 3) velocities (v_x, v_y, ω_z)."""
+    return torch.exp(-scale * (sim - ref).square().sum(-1))
+
+
+class TravelWindow:
+    """r_travel on running means of the velocities over the last ``window`` seconds, rollout against clip.
+
+    Frame by frame the yaw rate and the ground velocity swing within every gait cycle, so a gait a
+    little out of phase with the clip's is paid ~nothing even when it travels exactly like it
+    (docs/EXPERIMENTS.md, "A travel reward, tried as a fine-tune"). A mean over a window matches
+    when the travel matches. The mean starts at the first paid step of an episode (an average of
+    the steps so far until ``window`` seconds are in, an exponential moving average after) and is
+    carried across rollouts, since episodes span them."""
+
+    def __init__(self, num_envs: int, window: float, control_dt: float) -> None:
+        if window <= 0.0 or control_dt <= 0.0:
+            raise ValueError(f"travel window and control dt must be positive, got {window}, {control_dt}")
+        self.min_rate = min(1.0, control_dt / window)
+        self.sim, self.ref = torch.zeros(num_envs, 3), torch.zeros(num_envs, 3)
+        self.steps = torch.zeros(num_envs)  # paid steps in the running mean (0 = starts afresh)
+
+    def __call__(self, sim: Tensor, ref: Tensor, paid: Tensor, dones: Tensor, scale: float) -> Tensor:
+        """(T, N) rewards of a rollout's (T, N, 3) velocities; ``paid`` and ``dones`` (T, N) bool."""
+        out = torch.zeros(paid.shape)
+        for t in range(paid.shape[0]):
+            self.steps = torch.where(paid[t], self.steps + 1.0, torch.zeros_like(self.steps))
+            rate = torch.clamp(1.0 / self.steps.clamp(min=1.0), min=self.min_rate)[:, None]
+            self.sim = self.sim + rate * (sim[t] - self.sim)
+            self.ref = self.ref + rate * (ref[t] - self.ref)
+            out[t] = torch.where(paid[t], travel_reward(self.sim, self.ref, scale), out[t])
+            self.steps = torch.where(dones[t], torch.zeros_like(self.steps), self.steps)  # the next step is a new episode
+        return out

@@ -87,6 +87,9 @@ class DiscriminatorTrainConfig:
     # is inside the clip (unimax.learning.tracking; docs/EXPERIMENTS.md, "what controllability does not see")
     travel_weight: float = 0.0
     travel_scale: float = 1.0  # 1/(m/s)²: a 1 m/s error pays exp(-1) = 0.37
+    # seconds over which the velocities are averaged before they are compared (0 = frame by frame):
+    # a gait out of phase with the clip's is then paid for travelling like it (unimax.learning.tracking.TravelWindow)
+    travel_window: float = 0.0
 
 
 def _check_latent_steps(section: str, low: int, high: int) -> None:
@@ -154,8 +157,9 @@ class UniMaxConfig:
                 raise ConfigError("case: focal_forget_rate and focal_alpha must be in (0, 1], focal_floor in [0, 1]")
         if self.disc.tracking_weight < 0.0 or self.disc.tracking_sharpness <= 0.0:
             raise ConfigError(f"disc.tracking_weight must be >= 0 and disc.tracking_sharpness > 0, got {self.disc.tracking_weight}, {self.disc.tracking_sharpness}")
-        if self.disc.travel_weight < 0.0 or self.disc.travel_scale <= 0.0:
-            raise ConfigError(f"disc.travel_weight must be >= 0 and disc.travel_scale > 0, got {self.disc.travel_weight}, {self.disc.travel_scale}")
+        if self.disc.travel_weight < 0.0 or self.disc.travel_scale <= 0.0 or self.disc.travel_window < 0.0:
+            raise ConfigError("disc.travel_weight and disc.travel_window must be >= 0 and disc.travel_scale > 0, got "
+                              f"{self.disc.travel_weight}, {self.disc.travel_window}, {self.disc.travel_scale}")
         for key in ("tracking_weight", "travel_weight"):
             if getattr(self.disc, key) > 0.0 and self.method != "unimax":
                 raise ConfigError(f"disc.{key} needs method=unimax (it rewards center-conditioned environments), got method={self.method}")

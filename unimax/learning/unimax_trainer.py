@@ -37,7 +37,7 @@ from unimax.learning.ppo import PPO, RolloutBuffer
 from unimax.learning.run_folder import CHECKPOINT_FILE, OpenMode, RunFolderError, cut_logs_to, open_run_folder
 from unimax.learning.run_log import RunLog
 from unimax.learning.skill_source import CalmSkills, CaseSkills, ClusterSkills, SkillSource
-from unimax.learning.tracking import TrackingReward
+from unimax.learning.tracking import TrackingReward, TravelWindow
 from unimax.learning.unimax_config import METHOD_NAMES, UniMaxConfig, build_policy
 from unimax.data.sources import resolve_motion_source
 from unimax.motion.builtin_clips import MANIFEST_PATH as BUILTIN_MANIFEST  # noqa: F401 (tests import the path)
@@ -142,6 +142,8 @@ class UniMaxTrainer:
         # the imitation reward (not the paper's; off unless disc.tracking_weight > 0) needs each step's newest frame, time and conditioning
         imitating = cfg.disc.tracking_weight > 0.0 or cfg.disc.travel_weight > 0.0
         self.tracking = TrackingReward(self.lib, character, cfg.disc.tracking_sharpness) if imitating else None
+        windowed = cfg.disc.travel_weight > 0.0 and cfg.disc.travel_window > 0.0
+        self.travel_window = TravelWindow(self.env.num_envs, cfg.disc.travel_window, self.env.dt) if windowed else None
         tracking_extras = {"frame": (self.env.disc_obs_size,), "motion_time": (), "on_center": ()} if self.tracking else {}
         self.buffer = RolloutBuffer(
             cfg.horizon, n, self.env.obs_size, self.env.num_actions, e,
@@ -244,13 +246,23 @@ class UniMaxTrainer:
         paid = self.tracking.paid(clips, times, on_center)
         self.source_stats["tracking_paid"] = float(paid.to(torch.float32).mean())
         terms = {"tracking_reward": (cfg.tracking_weight, lambda: self.tracking(frames, clips, times, on_center)),
-                 "travel_reward": (cfg.travel_weight, lambda: self.tracking.travel(frames, clips, times, on_center, cfg.travel_scale))}
+                 "travel_reward": (cfg.travel_weight, lambda: self.travel_reward(frames, clips, times, on_center, paid))}
         for name, (weight, compute) in terms.items():
             if weight > 0.0:
                 r = compute()
                 self.source_stats[name] = float(r[paid].mean()) if bool(paid.any()) else 0.0  # mean over paid steps
                 total += weight * r.reshape(buf.num_steps, buf.num_envs)
         return total
+
+    def travel_reward(self, frames: Tensor, clips: Tensor, times: Tensor, on_center: Tensor, paid: Tensor) -> Tensor:
+        """(T·N,) r_travel of the rollout: frame by frame, or on running means when ``disc.travel_window`` > 0."""
+        scale = self.cfg.disc.travel_scale
+        if self.travel_window is None:
+            return self.tracking.travel(frames, clips, times, on_center, scale)
+        t, n = self.buffer.num_steps, self.buffer.num_envs
+        sim, ref = self.tracking.travel_velocities(frames, clips, times)
+        dones = self.buffer.dones > 0.5
+        return self.travel_window(sim.reshape(t, n, 3), ref.reshape(t, n, 3), paid.reshape(t, n), dones, scale).flatten()
 
     def alive_bonus(self, root_height: Tensor) -> Tensor:
         """``disc.alive_bonus`` on every step whose root is at least ``disc.alive_min_root_height`` high."""
