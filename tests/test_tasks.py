@@ -237,6 +237,27 @@ def test_a_task_termination_ends_and_resets_the_episode(warrior):
     env.close()
 
 
+def test_steering_errors_compare_each_segments_mean_velocity_with_its_command():
+    """Hand-computed: the command observed in a turned heading frame, a settling span that is not scored."""
+    from unimax.tasks.evaluate import steering_errors
+
+    t, half = 60, 30
+    yaw = torch.tensor([math.pi / 2] * half + [0.0] * half)
+    root_rot = torch.stack([torch.zeros(t), torch.zeros(t), torch.sin(yaw / 2), torch.cos(yaw / 2)], dim=-1)[None]
+    task_obs = torch.zeros(1, t, 5)
+    task_obs[0, :half, :3] = torch.tensor([1.0, 0.0, 1.0])  # ahead of a character facing +y: world +y at 1 m/s
+    task_obs[0, half:, :3] = torch.tensor([0.0, 1.0, 2.0])  # left of a character facing +x: world +y at 2 m/s
+    vel = torch.zeros(1, t, 3)
+    vel[0, :half, :2] = torch.tensor([0.0, 1.5])  # on course, 0.5 m/s too fast
+    vel[0, half:, :2] = torch.tensor([1.0, 1.0])  # 45 degrees off, sqrt(2) m/s
+    vel[0, :15, :2] = vel[0, half:half + 15, :2] = torch.tensor([-9.0, 0.0])  # settling: not scored
+    goal = torch.tensor([[0] * half + [1] * half])
+    m = steering_errors(task_obs, goal, root_rot, vel, 1.0 / 30.0, min_segment_steps=10, settle_s=0.5)
+    assert m["segments"] == 2
+    assert m["heading_error_mean_deg"] == pytest.approx((0.0 + 45.0) / 2, abs=1e-4)
+    assert m["speed_error_mean_mps"] == pytest.approx((0.5 + 2.0 - math.sqrt(2.0)) / 2, abs=1e-5)
+
+
 def test_success_metrics_score_goal_segments():
     from unimax.tasks.evaluate import success_metrics
 

@@ -36,6 +36,7 @@ from unimax.sim.markers import Marker
 from unimax.tasks.checkpoint import read_task_checkpoint
 from unimax.tasks.config import TaskEvalConfig, TaskTrainConfig
 from unimax.tasks.controller import FrozenController
+from unimax.tasks.geometry import from_heading_frame
 from unimax.tasks.hierarchy import HighLevelEnv
 from unimax.tasks.registry import TASKS
 from unimax.tasks.task_env import TaskEnv
@@ -113,6 +114,41 @@ def first_failure_onwards(failed: Tensor) -> Tensor:
     return failed.cumsum(dim=1) > 0
 
 
+def goal_segments(goal_index: Tensor, min_segment_steps: int) -> list[tuple[int, int, int]]:
+    """(rollout, first step, end step) of every goal segment of (N, T) ``goal_index``; segments shorter
+    than ``min_segment_steps`` are left out unless the goal never changed."""
+    out = []
+    n, t = goal_index.shape
+    for i in range(n):
+        change = torch.nonzero(goal_index[i, 1:] != goal_index[i, :-1]).squeeze(1) + 1
+        bounds = [0, *change.tolist(), t]
+        out += [(i, a, b) for a, b in zip(bounds[:-1], bounds[1:]) if b - a >= min_segment_steps or (a == 0 and b == t)]
+    return out
+
+
+def steering_errors(task_obs: Tensor, goal_index: Tensor, root_rot: Tensor, root_vel: Tensor, dt: float,
+                    min_segment_steps: int, settle_s: float = 1.0) -> dict[str, float]:
+    """Mean heading error (degrees) and speed error (m/s) of the steering task over its command segments.
+
+    Per segment, after ``settle_s`` seconds for the character to turn and speed up, the mean ground
+    velocity against the commanded direction and speed (the command, observed in the heading frame,
+    is turned back into the world frame step by step). A mean over the segment, not per frame: a gait
+    swings the velocity within every cycle."""
+    direction = from_heading_frame(root_rot, task_obs[..., :2])
+    settle = int(round(settle_s / dt))
+    angles, speeds = [], []
+    for i, a, b in goal_segments(goal_index, min_segment_steps):
+        if b - a <= settle:
+            continue
+        v = root_vel[i, a + settle:b, :2].mean(dim=0)
+        want = direction[i, a + settle:b].mean(dim=0)
+        angle = torch.atan2(want[0] * v[1] - want[1] * v[0], (want * v).sum())
+        angles.append(abs(math.degrees(float(angle))))
+        speeds.append(abs(float(v.norm()) - float(task_obs[i, a, 2])))
+    mean = (lambda xs: sum(xs) / len(xs) if xs else math.nan)
+    return {"segments": len(angles), "heading_error_mean_deg": mean(angles), "speed_error_mean_mps": mean(speeds), "settle_s": settle_s}
+
+
 def success_metrics(success: Tensor, goal_index: Tensor, dt: float, min_segment_steps: int, goal_distance: Tensor | None = None) -> dict[str, Any]:
     """Success rate and time to success over the goal segments of (N, T) rollouts.
 
@@ -120,18 +156,12 @@ def success_metrics(success: Tensor, goal_index: Tensor, dt: float, min_segment_
     success rate of the segments by that distance at their first step, in :data:`DISTANCE_BINS_M`.
     """
     times, outcomes, starts = [], [], []
-    n, t = success.shape
-    for i in range(n):
-        change = torch.nonzero(goal_index[i, 1:] != goal_index[i, :-1]).squeeze(1) + 1
-        bounds = [0, *change.tolist(), t]
-        for a, b in zip(bounds[:-1], bounds[1:]):
-            if b - a < min_segment_steps and not (a == 0 and b == t):
-                continue
-            hits = torch.nonzero(success[i, a:b]).squeeze(1)
-            outcomes.append(bool(hits.numel()))
-            starts.append(float(goal_distance[i, a]) if goal_distance is not None else math.nan)
-            if hits.numel():
-                times.append((int(hits[0]) + 1) * dt)
+    for i, a, b in goal_segments(goal_index, min_segment_steps):
+        hits = torch.nonzero(success[i, a:b]).squeeze(1)
+        outcomes.append(bool(hits.numel()))
+        starts.append(float(goal_distance[i, a]) if goal_distance is not None else math.nan)
+        if hits.numel():
+            times.append((int(hits[0]) + 1) * dt)
     ts = torch.tensor(times, dtype=torch.float64)
     metrics: dict[str, Any] = {
         "segments": len(outcomes),
@@ -208,6 +238,10 @@ def evaluate_task(spec: str, cfg: TaskEvalConfig, log=print) -> tuple[dict[str, 
     }
     log(f"  {train.task.name}: success {100 * metrics['success_rate']:.1f}% of {metrics['segments']} goals, "
         f"time to success {metrics['time_to_success_mean_s']:.2f} s (mean), falls {100 * metrics['fall_rate']:.1f}% of rollouts")
+    if train.task.name == "steering":
+        metrics["steering"] = steering_errors(rollouts.task_obs, rollouts.goal_index, traj.fields["root_rot"], traj.fields["root_vel"], traj.dt, cfg.min_segment_steps)
+        log(f"  steering: heading error {metrics['steering']['heading_error_mean_deg']:.1f} deg, speed error "
+            f"{metrics['steering']['speed_error_mean_mps']:.2f} m/s (means over {metrics['steering']['segments']} segments, after 1 s)")
     artifact, why = style_encoder(state, cfg, rollouts.character)
     if artifact is None:
         metrics["style"] = {"skipped": why}

@@ -27,6 +27,13 @@ def to_heading_frame(root_rot: Tensor, vec_xy: Tensor) -> Tensor:
     return torch.stack([cos * x + sin * y, -sin * x + cos * y], dim=-1)
 
 
+def from_heading_frame(root_rot: Tensor, vec_xy: Tensor) -> Tensor:
+    """The inverse of :func:`to_heading_frame`: heading-frame ground vectors back in the world frame."""
+    cos, sin = rot.heading_cos_sin(root_rot)
+    x, y = vec_xy.unbind(-1)
+    return torch.stack([cos * x - sin * y, sin * x + cos * y], dim=-1)
+
+
 def unit_xy(angle: Tensor) -> Tensor:
     """(N, 2) unit vectors at ``angle`` radians from +x."""
     return torch.stack([torch.cos(angle), torch.sin(angle)], dim=-1)
