@@ -96,6 +96,10 @@ def report_markdown(metrics: dict) -> str:
     ]
     if "task_failure_rate" in metrics:
         lines.append(f"| rollouts with a task failure (strike: a forbidden body on the pillar) | {100 * metrics['task_failure_rate']:.1f}% |")
+    if "steering" in metrics:
+        st = metrics["steering"]
+        lines.append(f"| heading error, mean over {st['segments']} command segments (mean velocity after {st['settle_s']:g} s) | {st['heading_error_mean_deg']:.1f}° |")
+        lines.append(f"| speed error, the same segments | {st['speed_error_mean_mps']:.2f} m/s |")
     for label, b in metrics.get("by_distance", {}).items():
         if b["segments"]:
             lines.append(f"| success, goal {label} away at the start | {100 * b['success_rate']:.1f}% of {b['segments']} |")
