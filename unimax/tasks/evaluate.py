@@ -145,7 +145,9 @@ def steering_errors(task_obs: Tensor, goal_index: Tensor, root_rot: Tensor, root
         angle = torch.atan2(want[0] * v[1] - want[1] * v[0], (want * v).sum())
         angles.append(abs(math.degrees(float(angle))))
         speeds.append(abs(float(v.norm()) - float(task_obs[i, a, 2])))
-    mean = (lambda xs: sum(xs) / len(xs) if xs else math.nan)
+    def mean(xs: list[float]) -> float:
+        return sum(xs) / len(xs) if xs else math.nan
+
     return {"segments": len(angles), "heading_error_mean_deg": mean(angles), "speed_error_mean_mps": mean(speeds), "settle_s": settle_s}
 
 
@@ -239,9 +241,9 @@ def evaluate_task(spec: str, cfg: TaskEvalConfig, log=print) -> tuple[dict[str, 
     log(f"  {train.task.name}: success {100 * metrics['success_rate']:.1f}% of {metrics['segments']} goals, "
         f"time to success {metrics['time_to_success_mean_s']:.2f} s (mean), falls {100 * metrics['fall_rate']:.1f}% of rollouts")
     if train.task.name == "steering":
-        metrics["steering"] = steering_errors(rollouts.task_obs, rollouts.goal_index, traj.fields["root_rot"], traj.fields["root_vel"], traj.dt, cfg.min_segment_steps)
-        log(f"  steering: heading error {metrics['steering']['heading_error_mean_deg']:.1f} deg, speed error "
-            f"{metrics['steering']['speed_error_mean_mps']:.2f} m/s (means over {metrics['steering']['segments']} segments, after 1 s)")
+        st = metrics["steering"] = steering_errors(rollouts.task_obs, rollouts.goal_index, traj.fields["root_rot"], traj.fields["root_vel"], traj.dt, cfg.min_segment_steps)
+        log(f"  steering: heading error {st['heading_error_mean_deg']:.1f} deg, speed error {st['speed_error_mean_mps']:.2f} m/s "
+            f"(means over {st['segments']} segments, after {st['settle_s']:g} s)")
     artifact, why = style_encoder(state, cfg, rollouts.character)
     if artifact is None:
         metrics["style"] = {"skipped": why}
