@@ -14,7 +14,7 @@ import torch
 
 from unimax import rotations as rot
 from unimax.eval.config import EvalConfig, LocomotionConfig
-from unimax.eval.locomotion import run_locomotion, travel_summary, wrap_degrees
+from unimax.eval.locomotion import foot_skating, run_locomotion, travel_summary, wrap_degrees
 from unimax.eval.subjects import SkillSpace, reference_subject
 
 from conftest import HoldZeroTargets
@@ -57,6 +57,25 @@ def test_out_and_back_counts_the_path_but_not_the_travel_and_lengths_cut_it():
     assert float(half["travel_speed"]) == pytest.approx(1.0) and float(half["direction_deg"]) == pytest.approx(0.0)
 
 
+def test_foot_skating_counts_low_steps_only():
+    # foot 0 planted at 5 cm for 10 steps, then slides at 0.6 m/s for 10 low steps, then lifts to 30 cm;
+    # foot 1 swings at 3 m/s, always above the threshold (8 cm): mean over the 20 low steps = 0.3 m/s
+    feet = torch.zeros(1, 31, 2, 3, dtype=torch.float64)
+    feet[0, :, :, 2] = 0.05
+    feet[0, 11:21, 0, 0] = 0.6 * DT * torch.arange(1, 11, dtype=torch.float64)
+    feet[0, 21:, 0, 0] = feet[0, 20, 0, 0]
+    feet[0, 21:, 0, 2] = 0.30
+    feet[0, :, 1, 0] = 3.0 * DT * torch.arange(31, dtype=torch.float64)
+    feet[0, :, 1, 2] = 0.20
+    low = torch.tensor([[0.08, 0.08]])
+    skate, share = foot_skating(feet, low, DT)
+    assert float(skate) == pytest.approx(0.3, rel=1e-9) and float(share) == pytest.approx(20 / 60)
+    cut, _ = foot_skating(feet, low, DT, lengths=torch.tensor([10]))  # the planted part only
+    assert float(cut) == pytest.approx(0.0, abs=1e-12)
+    never, none = foot_skating(feet, torch.tensor([[0.01, 0.01]]), DT)
+    assert math.isnan(float(never)) and float(none) == 0.0
+
+
 def test_wrap_degrees():
     assert wrap_degrees(torch.tensor([190.0, -190.0, 360.0, 45.0])).tolist() == [-170.0, 170.0, 0.0, 45.0]
 
@@ -71,6 +90,8 @@ def test_the_oracle_travels_like_the_sword_and_shield_clips(sword_shield_lib):
     assert m["rollouts_fallen"] == 0 and m["moving_clips"] >= 9
     assert m["travel_speed_ratio_mean"] == pytest.approx(1.0, abs=1e-4)
     assert m["direction_error_mean_deg"] < 0.1 and m["turn_error_mean_deg"] < 0.1 and m["ground_speed_error_mean"] < 1e-4
+    # the replay's feet are the clip's: the same skating, and the captured fighter plants them (< 0.3 m/s)
+    assert m["foot_skate_mean"] == pytest.approx(m["foot_skate_clips_mean"], abs=1e-4) and m["foot_skate_clips_mean"] < 0.3
     run = m["per_clip"]["RL_Avatar_RunForward_Motion"]["reference"]
     # the fighter runs with its body turned: its travel is ~49° left of the pelvis heading, at ~1.6 m/s
     assert 40.0 < run["direction_deg"] < 58.0 and 1.3 < run["travel_speed"] < 1.9

@@ -16,6 +16,13 @@ itself is measured over the same time. Four numbers per trajectory, all from the
   Sword&Shield's fighter stands turned, so its RunForward travels at about +49°);
 - turn: the heading change over the window (degrees, wrapped to ±180).
 
+And one from the feet, the kinematic *foot skating* measure of motion synthesis: the mean horizontal
+speed of the character's contact bodies (feet) over the steps where the foot stays low, i.e. within
+``skate_margin`` of the lowest height that foot reaches in the clip (the same absolute threshold for
+the clip and its rollouts, so the clip's own number says what the rule counts in a real gait). A
+planted foot moves at ~0; a character that shuffles on the spot, dragging its feet instead of
+lifting them, scores high while its root barely travels.
+
 A rollout that falls (or whose simulation blows up) inside its window is counted as fallen and
 not measured: a falling body travels too, and that is no skill. Direction errors are only scored for clips that travel at
 least ``moving_speed``; speed ratios (rollout travel speed / clip travel speed) likewise.
@@ -76,6 +83,26 @@ def travel_summary(root_pos: Tensor, root_rot: Tensor, dt: float, lengths: Tenso
     }
 
 
+def foot_skating(foot_pos: Tensor, low: Tensor, dt: float, lengths: Tensor | None = None) -> tuple[Tensor, Tensor]:
+    """Skating speed and low share of N paths of F feet, ``foot_pos`` (N, T+1, F, 3), start included.
+
+    ``low`` (N, F): per path and foot, the height under which the foot counts as low. A step counts
+    for a foot when the foot is below it at both ends; ``lengths`` (N,) as in :func:`travel_summary`.
+    Returns (N,) mean horizontal foot speed over the counted steps (m/s; nan where none counted) and
+    (N,) share of foot-steps counted.
+    """
+    n, t1 = foot_pos.shape[:2]
+    steps = torch.full((n,), t1 - 1, dtype=torch.long) if lengths is None else lengths.long().clamp(1, t1 - 1)
+    p = foot_pos.to(torch.float64)
+    speed = (p[:, 1:, :, :2] - p[:, :-1, :, :2]).norm(dim=-1) / dt  # (N, T, F)
+    below = p[..., 2] < low.to(torch.float64)[:, None, :]  # (N, T+1, F)
+    counted = below[:, 1:] & below[:, :-1] & (torch.arange(t1 - 1)[None, :, None] < steps[:, None, None])
+    count = counted.sum(dim=(1, 2))
+    skate = (speed * counted).sum(dim=(1, 2)) / count.clamp(min=1)
+    skate = torch.where(count > 0, skate, torch.full_like(skate, float("nan")))
+    return skate, count.to(torch.float64) / (steps.to(torch.float64) * foot_pos.shape[2])
+
+
 def _down(traj) -> Tensor:
     """(N, T) bool: the character had fallen, or its simulation blew up, at that step."""
     down = torch.zeros(traj.num, traj.steps, dtype=torch.bool)
@@ -112,6 +139,11 @@ def run_locomotion(subject: Subject, motion_lib, space: SkillSpace, cfg: Locomot
     ref_pos = ref.root_pos.reshape(n_clips, steps + 1, 3)
     ref_rot = ref.root_rot.reshape(n_clips, steps + 1, 4)
     ref_sum = travel_summary(ref_pos, ref_rot, dt, clip_steps)
+    feet = torch.tensor(list(motion_lib.character.contact_body_indices), dtype=torch.long)
+    ref_feet = ref.body_pos.reshape(n_clips, steps + 1, -1, 3)[:, :, feet]
+    clip_frames = torch.arange(steps + 1)[None, :] <= clip_steps[:, None]
+    low = torch.where(clip_frames[..., None], ref_feet[..., 2].to(torch.float64), torch.inf).amin(dim=1) + cfg.skate_margin  # (clips, F)
+    ref_skate, ref_low_share = foot_skating(ref_feet, low, dt, clip_steps)
 
     # the rollout's path begins at its start state, the clip's first frame (not recorded by the rollout)
     pos = torch.cat([ref_pos[clips, :1].to(traj.fields["root_pos"]), traj.fields["root_pos"]], dim=1)
@@ -121,20 +153,27 @@ def run_locomotion(subject: Subject, motion_lib, space: SkillSpace, cfg: Locomot
     lengths = clip_steps[clips]
     measured = first_down >= lengths
     pol_sum = travel_summary(pos, rot_, dt, lengths)
+    pol_feet = torch.cat([ref_feet[clips, :1].to(traj.fields["body_pos"]), traj.fields["body_pos"][:, :, feet]], dim=1)
+    pol_skate, pol_low_share = foot_skating(pol_feet, low[clips], dt, lengths)
 
     per_clip: dict[str, dict] = {}
-    speed_err, ratios, dir_err, turn_err = [], [], [], []
+    speed_err, ratios, dir_err, turn_err, skate_ref, skate_pol = [], [], [], [], [], []
     for i, name in enumerate(motion_lib.clip_names):
         sel = (clips == i) & measured
         entry = {
             "seconds": float(clip_steps[i]) * dt,
-            "reference": {k: float(v[i]) for k, v in ref_sum.items()},
+            "reference": {**{k: float(v[i]) for k, v in ref_sum.items()}, "foot_skate": float(ref_skate[i]), "feet_low_share": float(ref_low_share[i])},
             "rollouts_measured": int(sel.sum()),
             "rollouts_fallen": int(((clips == i) & ~measured).sum()),
         }
         if bool(sel.any()):
             pol = {k: float(v[sel].mean()) for k, v in pol_sum.items() if k != "direction_deg"}
             pol["direction_deg"] = _mean_direction(pol_sum["direction_deg"][sel])
+            pol["foot_skate"] = float(pol_skate[sel].nanmean())
+            pol["feet_low_share"] = float(pol_low_share[sel].mean())
+            if math.isfinite(pol["foot_skate"]) and math.isfinite(entry["reference"]["foot_skate"]):
+                skate_pol.append(pol["foot_skate"])
+                skate_ref.append(entry["reference"]["foot_skate"])
             entry["rollout"] = pol
             ground_err = abs(pol["ground_speed"] - entry["reference"]["ground_speed"])
             entry["ground_speed_error"] = ground_err
@@ -170,13 +209,17 @@ def run_locomotion(subject: Subject, motion_lib, space: SkillSpace, cfg: Locomot
         "direction_error_mean_deg": mean(dir_err),
         "ground_speed_error_mean": mean(speed_err),
         "turn_error_mean_deg": mean(turn_err),
+        "skate_margin": cfg.skate_margin,
+        "foot_skate_mean": mean(skate_pol),
+        "foot_skate_clips_mean": mean(skate_ref),
         "rollouts_fallen": int((~measured).sum()),
         "per_clip": per_clip,
         "sphere": sphere,
     }
     log(f"  locomotion: travel speed {100 * metrics['travel_speed_ratio_mean']:.0f}% of the clips' on {len(ratios)} moving clips, "
         f"direction error {metrics['direction_error_mean_deg']:.0f}°, ground-speed error {metrics['ground_speed_error_mean']:.2f} m/s, "
-        f"turn error {metrics['turn_error_mean_deg']:.0f}°; {metrics['rollouts_fallen']} of {rows} rollouts fell")
+        f"turn error {metrics['turn_error_mean_deg']:.0f}°, foot skating {metrics['foot_skate_mean']:.2f} m/s (the clips' {metrics['foot_skate_clips_mean']:.2f}); "
+        f"{metrics['rollouts_fallen']} of {rows} rollouts fell")
     sph = metrics["sphere"]
     if "travel_speed_mean" in sph:
         log(f"  locomotion: {sph['rollouts']} sphere z from the default pose travel {sph['travel_speed_mean']:.2f} m/s on average "

@@ -194,6 +194,7 @@ def summary_rows(metrics: dict) -> tuple[list[str], list[list[str]]]:
         row("locomotion: travel speed / the clip's, moving clips", [_pct(get(n, "locomotion", "travel_speed_ratio_mean")) for n in names], "not reported")
         row("locomotion: travel direction error (degrees)", [_deg(get(n, "locomotion", "direction_error_mean_deg")) for n in names], "not reported")
         row("locomotion: ground-speed error (m/s)", [_fmt(get(n, "locomotion", "ground_speed_error_mean")) for n in names], "not reported")
+        row("locomotion: foot skating (m/s; the clips' in the report)", [_fmt(get(n, "locomotion", "foot_skate_mean")) for n in names], "not reported")
     u = metrics.get("uniformity")
     if u and "uniformity" in u:
         rows.append([f"uniformity: count std / var ({u['uniformity']['n']} distinct centers)", *[f"{u['uniformity']['std']:.1f} / {u['uniformity']['var']:.0f}"] * len(names),
@@ -224,9 +225,11 @@ def _locomotion_lines(loco: dict) -> list[str]:
         f"- u_i from each clip's first frame for its duration (at most {loco['max_seconds']:.0f} s), {'sampled' if loco['sampled_actions'] else 'deterministic'} actions: "
         f"travel speed **{_pct(loco['travel_speed_ratio_mean'])}** of the clip's on {loco['moving_clips']} moving clips, direction error {_deg(loco['direction_error_mean_deg'])}, "
         f"ground-speed error {_fmt(loco['ground_speed_error_mean'])} m/s, turn error {_deg(loco['turn_error_mean_deg'])}; {loco['rollouts_fallen']} rollout(s) fell inside their window (not measured)",
+        f"- foot skating (mean horizontal speed of a foot while it stays within {100 * loco['skate_margin']:.1f} cm of its lowest height in the clip): "
+        f"rollouts **{_fmt(loco['foot_skate_mean'])} m/s**, the clips themselves {_fmt(loco['foot_skate_clips_mean'])} m/s",
         "",
-        "| clip | ground speed clip / rollout (m/s) | travel speed clip / rollout (m/s) | direction clip / rollout | turn clip / rollout |",
-        "|---|---|---|---|---|",
+        "| clip | ground speed clip / rollout (m/s) | travel speed clip / rollout (m/s) | direction clip / rollout | turn clip / rollout | foot skating clip / rollout (m/s) |",
+        "|---|---|---|---|---|---|",
     ]
     sph = loco.get("sphere", {})
     if "travel_speed_mean" in sph:
@@ -236,10 +239,10 @@ def _locomotion_lines(loco: dict) -> list[str]:
     for clip, e in loco["per_clip"].items():
         r, p = e["reference"], e.get("rollout")
         if p is None:
-            lines.append(f"| {clip} | {r['ground_speed']:.2f} / fell | {r['travel_speed']:.2f} / fell | {r['direction_deg']:+.0f}° / - | {r['turn_deg']:+.0f}° / - |")
+            lines.append(f"| {clip} | {r['ground_speed']:.2f} / fell | {r['travel_speed']:.2f} / fell | {r['direction_deg']:+.0f}° / - | {r['turn_deg']:+.0f}° / - | {_fmt(r['foot_skate'])} / - |")
         else:
             lines.append(f"| {clip} | {r['ground_speed']:.2f} / {p['ground_speed']:.2f} | {r['travel_speed']:.2f} / {p['travel_speed']:.2f} | "
-                         f"{r['direction_deg']:+.0f}° / {p['direction_deg']:+.0f}° | {r['turn_deg']:+.0f}° / {p['turn_deg']:+.0f}° |")
+                         f"{r['direction_deg']:+.0f}° / {p['direction_deg']:+.0f}° | {r['turn_deg']:+.0f}° / {p['turn_deg']:+.0f}° | {_fmt(r['foot_skate'])} / {_fmt(p['foot_skate'])} |")
     return lines
 
 
