@@ -125,6 +125,28 @@ def test_fall_terminates_from_the_second_step_and_is_reset(warrior):
     assert info["disc_obs"][1, 0, 0] < 0.3 and env.disc_obs[1, 0, 0] > 0.8
 
 
+def test_foot_slip_is_zero_for_planted_feet_and_the_squared_speed_of_sliding_ones(warrior):
+    """info["foot_slip"]: mean over the feet of contact · |v_xy|²; standing still ~0; the same pose
+    launched sideways at 1.5 m/s: friction stops the soles within the step (the body tips over them),
+    so its feet still move, but slowly."""
+    env = make(warrior, num_envs=2)
+    standing = torch.as_tensor(warrior.standing_qpos(), dtype=torch.float32)
+    pos, quat = standing[None, 0:3], rot.wxyz_to_xyzw(standing[None, 3:7])
+    dofs = standing[None, 7:]
+    offset, scale = (torch.as_tensor(x) for x in warrior.pd_target_offset_scale())
+    hold = (-offset / scale).to(torch.float32)  # PD targets 0 rad: the default pose, which stands
+    for ids, vel in ((torch.tensor([0]), [0.0, 0.0, 0.0]), (torch.tensor([1]), [0.0, 1.5, 0.0])):
+        env.sim.set_state(ids, pos, quat, torch.tensor([vel]), torch.zeros(1, 3), dofs, torch.zeros_like(dofs))
+    feet = list(warrior.contact_body_indices)
+    _, _, term, _, info = env.step(hold.expand(2, -1))
+    frame = env.sim.state()
+    assert not term.any() and frame.contact[0, feet].all() and frame.contact[1, feet].any(), "test setup: the characters stand"
+    slip = info["foot_slip"]
+    assert slip.shape == (2,) and float(slip[0]) < 1e-3, slip
+    by_hand = (frame.contact[1, feet].float() * frame.body_vel[1, feet, :2].square().sum(-1)).mean()
+    assert float(slip[1]) == pytest.approx(float(by_hand), rel=1e-6) and 10 * float(slip[0]) < float(slip[1]) < 0.1, slip
+
+
 def test_termination_rules(warrior):
     """'and' (ASE) needs a non-foot contact and a low non-foot body; 'or' either."""
     for rule, expected in (("and", [False, False]), ("or", [True, True])):

@@ -80,6 +80,19 @@ def test_alive_bonus_is_paid_only_above_the_root_height(builtin_encoder, tmp_pat
     assert trainer.source_stats["alive_paid"] == pytest.approx(float(paid.float().mean()))
 
 
+def test_foot_slip_cost_is_bounded_and_paid_on_the_logged_slip(builtin_encoder, tmp_path):
+    """disc.foot_slip_weight: every step pays w·(exp(−k·slip) − 1) on the environment's foot slip, in [−w, 0]."""
+    trainer = UniMaxTrainer(_config(builtin_encoder, tmp_path, "disc.foot_slip_weight=0.4", "disc.foot_slip_scale=4.0"), quiet=True)
+    trainer.collect()
+    slip = trainer.buffer.extras["foot_slip"]
+    assert slip.shape == (8, 8) and bool((slip >= 0).all()) and bool((slip > 0).any()), "an untrained policy's feet slide somewhere"
+    style = trainer.compute_rewards()
+    cost = trainer.buffer.rewards - style
+    torch.testing.assert_close(cost, 0.4 * (torch.exp(-4.0 * slip) - 1.0))
+    assert bool((cost <= 0).all()) and bool((cost >= -0.4 - 1e-6).all())
+    assert trainer.source_stats["foot_slip"] == pytest.approx(float(slip.mean()))
+
+
 def test_dataset_mean_init_targets_the_mean_pose(builtin_encoder, tmp_path):
     """networks.init_action=dataset_mean: the initial mean action's PD targets are the clips' mean joint angles."""
     trainer = UniMaxTrainer(_config(builtin_encoder, tmp_path, "networks.init_action=dataset_mean"), quiet=True)

@@ -109,7 +109,8 @@ class CharacterEnv:
         self.disc_obs_size = discriminator_observation_size(ch)
         self._key_bodies = torch.as_tensor(ch.key_body_indices, dtype=torch.long, device=dev)
         nonfoot = torch.ones(ch.num_bodies, dtype=torch.bool, device=dev)
-        nonfoot[torch.as_tensor(ch.contact_body_indices, dtype=torch.long, device=dev)] = False
+        self._feet = torch.as_tensor(ch.contact_body_indices, dtype=torch.long, device=dev)
+        nonfoot[self._feet] = False
         self._nonfoot = nonfoot
         standing = torch.as_tensor(ch.standing_qpos(), dtype=torch.float32, device=dev)
         self._default_root_pos = standing[0:3]
@@ -243,6 +244,8 @@ class CharacterEnv:
           or steps; copy it to keep it);
         - ``clip_ids``, ``motion_times``, ``from_reference`` (N,): episode labels of this step;
         - ``root_height`` (N,): the root's height in the states this step reached;
+        - ``foot_slip`` (N,): of the same states, the mean over the contact bodies (feet) of ground
+          contact · squared horizontal speed ((m/s)²): how fast the feet slide on the ground;
         - ``sim_failed`` (N,) bool.
         """
         self._flush_history()
@@ -261,6 +264,7 @@ class CharacterEnv:
             "motion_times": self.motion_times,
             "from_reference": self.from_reference.clone(),
             "root_height": frame.root_pos[:, 2].clone(),
+            "foot_slip": foot_slip(frame, self._feet),
             "sim_failed": failed,
         }
         done_ids = (terminated | truncated).nonzero().squeeze(1)
@@ -415,6 +419,12 @@ class CharacterEnv:
 
 
 _EPISODE_FIELDS = ("progress", "clip_ids", "start_times", "from_reference", "obs")
+
+
+def foot_slip(frame: SimFrame, feet: Tensor) -> Tensor:
+    """(N,) mean over ``feet`` of ground contact · squared horizontal speed of the body origin ((m/s)²)."""
+    speed2 = frame.body_vel[:, feet, :2].square().sum(dim=-1)
+    return (frame.contact[:, feet].to(speed2.dtype) * speed2).mean(dim=1)
 
 
 def _upgrade_env_state(state: dict[str, Any]) -> dict[str, Any]:

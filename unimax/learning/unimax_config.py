@@ -90,6 +90,12 @@ class DiscriminatorTrainConfig:
     # seconds over which the velocities are averaged before they are compared (0 = frame by frame):
     # a gait out of phase with the clip's is then paid for travelling like it (unimax.learning.tracking.TravelWindow)
     travel_window: float = 0.0
+    # weight of a planted-feet term for every environment (0 = off; not the paper's): each step pays
+    # foot_slip_weight · (exp(-foot_slip_scale · s) - 1) in [-weight, 0], s the mean over the feet of
+    # ground contact · |horizontal foot velocity|², so a foot that slides on the ground costs and a
+    # lifted or planted one does not (docs/EXPERIMENTS.md, "Why the controller does not travel")
+    foot_slip_weight: float = 0.0
+    foot_slip_scale: float = 4.0  # 1/(m/s)²: both feet sliding at 0.5 m/s cost 1 - exp(-1) = 63% of the weight
 
 
 def _check_latent_steps(section: str, low: int, high: int) -> None:
@@ -160,6 +166,8 @@ class UniMaxConfig:
         if self.disc.travel_weight < 0.0 or self.disc.travel_scale <= 0.0 or self.disc.travel_window < 0.0:
             raise ConfigError("disc.travel_weight and disc.travel_window must be >= 0 and disc.travel_scale > 0, got "
                               f"{self.disc.travel_weight}, {self.disc.travel_window}, {self.disc.travel_scale}")
+        if self.disc.foot_slip_weight < 0.0 or self.disc.foot_slip_scale <= 0.0:
+            raise ConfigError(f"disc.foot_slip_weight must be >= 0 and disc.foot_slip_scale > 0, got {self.disc.foot_slip_weight}, {self.disc.foot_slip_scale}")
         for key in ("tracking_weight", "travel_weight"):
             if getattr(self.disc, key) > 0.0 and self.method != "unimax":
                 raise ConfigError(f"disc.{key} needs method=unimax (it rewards center-conditioned environments), got method={self.method}")

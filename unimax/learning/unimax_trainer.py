@@ -147,7 +147,7 @@ class UniMaxTrainer:
         tracking_extras = {"frame": (self.env.disc_obs_size,), "motion_time": (), "on_center": ()} if self.tracking else {}
         self.buffer = RolloutBuffer(
             cfg.horizon, n, self.env.obs_size, self.env.num_actions, e,
-            extras={"disc_obs": (disc_dim,), "root_height": (), **tracking_extras, **self.source.buffer_extras},
+            extras={"disc_obs": (disc_dim,), "root_height": (), "foot_slip": (), **tracking_extras, **self.source.buffer_extras},
         )
 
         # every process starts from rank 0's networks and averages gradients from then on
@@ -199,7 +199,7 @@ class UniMaxTrainer:
             tracked = {"frame": info["disc_obs"][:, 0], "motion_time": times.to(torch.float32), "on_center": use_center.to(torch.float32)} if self.tracking else {}
             buf.add(
                 x, sample, torch.zeros_like(sample.log_probs), terminated, truncated, final_values,
-                latents=z, disc_obs=disc, root_height=info["root_height"], **tracked, **self.source.step_extras(),
+                latents=z, disc_obs=disc, root_height=info["root_height"], foot_slip=info["foot_slip"], **tracked, **self.source.step_extras(),
             )
             self.sim_failures += int(info["sim_failed"].sum())
             self.episode_steps += 1
@@ -230,7 +230,7 @@ class UniMaxTrainer:
         rewards = style_reward(logits, self.cfg.disc.reward_scale).reshape(t, n)
         trained, stats = self.source.rewards(rewards, buf)
         self.source_stats = {**stats, **self.source.observe_rollout(logits, latents)}
-        buf.rewards = trained + self.alive_bonus(buf.extras["root_height"]) + self.tracking_reward()
+        buf.rewards = trained + self.alive_bonus(buf.extras["root_height"]) + self.tracking_reward() + self.foot_slip_cost(buf.extras["foot_slip"])
         return rewards
 
     def tracking_reward(self) -> Tensor:
@@ -263,6 +263,14 @@ class UniMaxTrainer:
         sim, ref = self.tracking.travel_velocities(frames, clips, times)
         dones = self.buffer.dones > 0.5
         return self.travel_window(sim.reshape(t, n, 3), ref.reshape(t, n, 3), paid.reshape(t, n), dones, scale).flatten()
+
+    def foot_slip_cost(self, slip: Tensor) -> Tensor:
+        """``disc.foot_slip_weight`` · (exp(−``disc.foot_slip_scale`` · slip) − 1) per step, in [−weight, 0]."""
+        cfg = self.cfg.disc
+        self.source_stats["foot_slip"] = float(slip.mean())  # logged whether or not it is paid: (m/s)² per foot
+        if cfg.foot_slip_weight == 0.0:
+            return torch.zeros_like(slip)
+        return cfg.foot_slip_weight * torch.expm1(-cfg.foot_slip_scale * slip)
 
     def alive_bonus(self, root_height: Tensor) -> Tensor:
         """``disc.alive_bonus`` on every step whose root is at least ``disc.alive_min_root_height`` high."""
