@@ -95,7 +95,9 @@ class DiscriminatorTrainConfig:
     # ground contact · |horizontal foot velocity|², so a foot that slides on the ground costs and a
     # lifted or planted one does not (docs/EXPERIMENTS.md, "Why the controller does not travel")
     foot_slip_weight: float = 0.0
-    foot_slip_scale: float = 4.0  # 1/(m/s)²: both feet sliding at 0.5 m/s cost 1 - exp(-1) = 63% of the weight
+    # 1/(m/s)²: the cpu-ss12 policies' feet make s ≈ 1.5 in training (sampled actions), which at 0.5 costs
+    # 53% of the weight with a gradient left; at 4 the cost is saturated there, the same for any slip
+    foot_slip_scale: float = 0.5
 
 
 def _check_latent_steps(section: str, low: int, high: int) -> None:
