@@ -13,6 +13,8 @@ from unimax.envs.config import CharacterEnvConfig
 from unimax.envs.observations import discriminator_observation_from_state, policy_observation
 from unimax import rotations as rot
 
+from conftest import HoldZeroTargets
+
 
 def make(warrior, lib=None, **kw) -> CharacterEnv:
     kw.setdefault("num_envs", 8)
@@ -133,8 +135,7 @@ def test_foot_slip_is_zero_for_planted_feet_and_the_squared_speed_of_sliding_one
     standing = torch.as_tensor(warrior.standing_qpos(), dtype=torch.float32)
     pos, quat = standing[None, 0:3], rot.wxyz_to_xyzw(standing[None, 3:7])
     dofs = standing[None, 7:]
-    offset, scale = (torch.as_tensor(x) for x in warrior.pd_target_offset_scale())
-    hold = (-offset / scale).to(torch.float32)  # PD targets 0 rad: the default pose, which stands
+    hold = HoldZeroTargets(warrior).action  # PD targets 0 rad: the default pose, which stands
     for ids, vel in ((torch.tensor([0]), [0.0, 0.0, 0.0]), (torch.tensor([1]), [0.0, 1.5, 0.0])):
         env.sim.set_state(ids, pos, quat, torch.tensor([vel]), torch.zeros(1, 3), dofs, torch.zeros_like(dofs))
     feet = list(warrior.contact_body_indices)

@@ -58,6 +58,11 @@ def wrap_degrees(angle: Tensor) -> Tensor:
     return torch.remainder(angle + 180.0, 360.0) - 180.0
 
 
+def _counted_steps(n: int, t1: int, lengths: Tensor | None) -> Tensor:
+    """(N,) steps of a path of T+1 frames that count: ``lengths`` (default all T), clamped to [1, T]."""
+    return torch.full((n,), t1 - 1, dtype=torch.long) if lengths is None else lengths.long().clamp(1, t1 - 1)
+
+
 def travel_summary(root_pos: Tensor, root_rot: Tensor, dt: float, lengths: Tensor | None = None) -> dict[str, Tensor]:
     """Ground speed, travel speed, travel direction and turn of N root paths (N, T+1, ·), start included.
 
@@ -65,7 +70,7 @@ def travel_summary(root_pos: Tensor, root_rot: Tensor, dt: float, lengths: Tenso
     ignored); default all T. Returns (N,) tensors; direction and turn in degrees.
     """
     n, t1 = root_pos.shape[:2]
-    steps = torch.full((n,), t1 - 1, dtype=torch.long) if lengths is None else lengths.long().clamp(1, t1 - 1)
+    steps = _counted_steps(n, t1, lengths)
     ground = root_pos.to(torch.float64) * torch.tensor([1.0, 1.0, 0.0], dtype=torch.float64)  # the path on the ground plane
     q = root_rot.to(torch.float64)
     step_len = (ground[:, 1:] - ground[:, :-1]).norm(dim=-1)  # (N, T)
@@ -92,7 +97,7 @@ def foot_skating(foot_pos: Tensor, low: Tensor, dt: float, lengths: Tensor | Non
     (N,) share of foot-steps counted.
     """
     n, t1 = foot_pos.shape[:2]
-    steps = torch.full((n,), t1 - 1, dtype=torch.long) if lengths is None else lengths.long().clamp(1, t1 - 1)
+    steps = _counted_steps(n, t1, lengths)
     p = foot_pos.to(torch.float64)
     speed = (p[:, 1:, :, :2] - p[:, :-1, :, :2]).norm(dim=-1) / dt  # (N, T, F)
     below = p[..., 2] < low.to(torch.float64)[:, None, :]  # (N, T+1, F)
