@@ -93,6 +93,25 @@ def test_foot_slip_cost_is_bounded_and_paid_on_the_logged_slip(builtin_encoder, 
     assert trainer.source_stats["foot_slip"] == pytest.approx(float(slip.mean()))
 
 
+def test_action_rate_cost_is_paid_on_the_rollouts_own_action_changes(builtin_encoder, tmp_path):
+    """disc.action_rate_weight: each step pays w·(exp(−k·r) − 1), r the mean squared change of the clamped
+    sampled action since the step before in the same episode, recomputed here from the buffer by hand
+    (episode boundaries: tests/test_regularizers.py)."""
+    trainer = UniMaxTrainer(_config(builtin_encoder, tmp_path, "disc.action_rate_weight=0.3", "disc.action_rate_scale=10.0"), quiet=True)
+    trainer.collect()
+    buf = trainer.buffer
+    a, t, n = buf.actions.clamp(-1.0, 1.0), buf.num_steps, buf.num_envs
+    rate = torch.zeros(t, n)
+    for i in range(1, t):
+        for j in range(n):
+            if buf.dones[i - 1, j] == 0:
+                rate[i, j] = float(((a[i, j] - a[i - 1, j]) ** 2).mean())
+    style = trainer.compute_rewards()
+    torch.testing.assert_close(buf.rewards - style, 0.3 * (torch.exp(-10.0 * rate) - 1.0))
+    assert trainer.source_stats["action_rate"] == pytest.approx(float(rate[1:].mean()))
+    assert bool((rate[1:] > 0).any()), "sampled actions change from step to step"
+
+
 def test_dataset_mean_init_targets_the_mean_pose(builtin_encoder, tmp_path):
     """networks.init_action=dataset_mean: the initial mean action's PD targets are the clips' mean joint angles."""
     trainer = UniMaxTrainer(_config(builtin_encoder, tmp_path, "networks.init_action=dataset_mean"), quiet=True)

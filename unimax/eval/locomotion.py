@@ -23,6 +23,10 @@ the clip and its rollouts, so the clip's own number says what the rule counts in
 planted foot moves at ~0; a character that shuffles on the spot, dragging its feet instead of
 lifting them, scores high while its root barely travels.
 
+And, for a simulated controller, how smooth its actions are (:mod:`unimax.eval.smoothness`): the
+mean squared change of the action per step and the share of the actions' variance above 5 Hz,
+against the same of the actions that would hold the clip's poses.
+
 A rollout that falls (or whose simulation blows up) inside its window is counted as fallen and
 not measured: a falling body travels too, and that is no skill. Direction errors are only scored for clips that travel at
 least ``moving_speed``; speed ratios (rollout travel speed / clip travel speed) likewise.
@@ -42,8 +46,9 @@ import torch
 
 from unimax import rotations as rot
 from unimax.eval.config import LocomotionConfig
-from unimax.eval.rollout import StartSpec
-from unimax.eval.subjects import SkillSpace, Subject, sphere_embeddings
+from unimax.eval.rollout import ACTIONS, StartSpec
+from unimax.eval.smoothness import clip_actions, high_frequency_share, mean_action_rate
+from unimax.eval.subjects import PolicySubject, SkillSpace, Subject, sphere_embeddings
 
 Tensor = torch.Tensor
 
@@ -108,6 +113,11 @@ def foot_skating(foot_pos: Tensor, low: Tensor, dt: float, lengths: Tensor | Non
     return skate, count.to(torch.float64) / (steps.to(torch.float64) * foot_pos.shape[2])
 
 
+def _smoothness(actions: Tensor, dt: float) -> dict[str, float]:
+    """Mean action rate and high-frequency share of action paths (N, T, A) (:mod:`unimax.eval.smoothness`)."""
+    return {"action_rate": float(mean_action_rate(actions).mean()), "action_hf_share": float(high_frequency_share(actions, dt).mean())}
+
+
 def _down(traj) -> Tensor:
     """(N, T) bool: the character had fallen, or its simulation blew up, at that step."""
     down = torch.zeros(traj.num, traj.steps, dtype=torch.bool)
@@ -137,7 +147,9 @@ def run_locomotion(subject: Subject, motion_lib, space: SkillSpace, cfg: Locomot
     actor = subject.sampling() if sampled else subject
     z = space.clip_embeddings(clips, torch.Generator().manual_seed(seed))
     start = StartSpec.reference(clips)
-    traj = actor.generate(z, start, steps, use_progress=torch.full((rows,), bool(cfg.progress)), record=("body_pos", "root_pos", "root_rot", "root_vel"))
+    acts = isinstance(actor, PolicySubject)  # a kinematic subject has no actions
+    record = ("body_pos", "root_pos", "root_rot", "root_vel") + ((ACTIONS,) if acts else ())
+    traj = actor.generate(z, start, steps, use_progress=torch.full((rows,), bool(cfg.progress)), record=record)
 
     times = torch.minimum(torch.arange(steps + 1, dtype=torch.float64)[None, :] * dt, durations[:, None])  # (clips, steps + 1)
     ref = motion_lib.state(torch.arange(n_clips).repeat_interleave(steps + 1), times.reshape(-1))
@@ -149,6 +161,8 @@ def run_locomotion(subject: Subject, motion_lib, space: SkillSpace, cfg: Locomot
     clip_frames = torch.arange(steps + 1)[None, :] <= clip_steps[:, None]
     low = torch.where(clip_frames[..., None], ref_feet[..., 2].to(torch.float64), torch.inf).amin(dim=1) + cfg.skate_margin  # (clips, F)
     ref_skate, ref_low_share = foot_skating(ref_feet, low, dt, clip_steps)
+    offset, scale = (torch.as_tensor(x) for x in motion_lib.character.pd_target_offset_scale())
+    ref_actions = clip_actions(ref.dof_pos.reshape(n_clips, steps + 1, -1)[:, 1:], offset, scale)  # the targets that hold the clip's next poses
 
     # the rollout's path begins at its start state, the clip's first frame (not recorded by the rollout)
     pos = torch.cat([ref_pos[clips, :1].to(traj.fields["root_pos"]), traj.fields["root_pos"]], dim=1)
@@ -163,6 +177,8 @@ def run_locomotion(subject: Subject, motion_lib, space: SkillSpace, cfg: Locomot
 
     per_clip: dict[str, dict] = {}
     speed_err, ratios, dir_err, turn_err, skate_ref, skate_pol = [], [], [], [], [], []
+    smooth_pol: list[tuple[float, float]] = []  # (action rate, high-frequency share) of clips with measured rollouts
+    smooth_ref: list[tuple[float, float]] = []
     for i, name in enumerate(motion_lib.clip_names):
         sel = (clips == i) & measured
         entry = {
@@ -171,8 +187,16 @@ def run_locomotion(subject: Subject, motion_lib, space: SkillSpace, cfg: Locomot
             "rollouts_measured": int(sel.sum()),
             "rollouts_fallen": int(((clips == i) & ~measured).sum()),
         }
+        window = int(clip_steps[i])
+        if window >= 2:
+            entry["reference"].update(_smoothness(ref_actions[i : i + 1, :window], dt))
         if bool(sel.any()):
             pol = {k: float(v[sel].mean()) for k, v in pol_sum.items() if k != "direction_deg"}
+            if acts and window >= 2:
+                pol.update(_smoothness(traj.fields[ACTIONS][sel, :window], dt))
+                if "action_rate" in entry["reference"]:
+                    smooth_pol.append((pol["action_rate"], pol["action_hf_share"]))
+                    smooth_ref.append((entry["reference"]["action_rate"], entry["reference"]["action_hf_share"]))
             pol["direction_deg"] = _mean_direction(pol_sum["direction_deg"][sel])
             pol["foot_skate"] = float(pol_skate[sel].nanmean())
             pol["feet_low_share"] = float(pol_low_share[sel].mean())
@@ -217,13 +241,18 @@ def run_locomotion(subject: Subject, motion_lib, space: SkillSpace, cfg: Locomot
         "skate_margin": cfg.skate_margin,
         "foot_skate_mean": mean(skate_pol),
         "foot_skate_clips_mean": mean(skate_ref),
+        "action_rate_mean": mean([r for r, _ in smooth_pol]),
+        "action_rate_clips_mean": mean([r for r, _ in smooth_ref]),
+        "action_hf_share_mean": mean([h for _, h in smooth_pol]),
+        "action_hf_share_clips_mean": mean([h for _, h in smooth_ref]),
         "rollouts_fallen": int((~measured).sum()),
         "per_clip": per_clip,
         "sphere": sphere,
     }
     log(f"  locomotion: travel speed {100 * metrics['travel_speed_ratio_mean']:.0f}% of the clips' on {len(ratios)} moving clips, "
         f"direction error {metrics['direction_error_mean_deg']:.0f}°, ground-speed error {metrics['ground_speed_error_mean']:.2f} m/s, "
-        f"turn error {metrics['turn_error_mean_deg']:.0f}°, foot skating {metrics['foot_skate_mean']:.2f} m/s (the clips' {metrics['foot_skate_clips_mean']:.2f}); "
+        f"turn error {metrics['turn_error_mean_deg']:.0f}°, foot skating {metrics['foot_skate_mean']:.2f} m/s (the clips' {metrics['foot_skate_clips_mean']:.2f}), "
+        f"action rate {metrics['action_rate_mean']:.4f} (the clips' {metrics['action_rate_clips_mean']:.4f}); "
         f"{metrics['rollouts_fallen']} of {rows} rollouts fell")
     sph = metrics["sphere"]
     if "travel_speed_mean" in sph:

@@ -32,6 +32,7 @@ Tensor = torch.Tensor
 
 #: State fields recorded by default (enough for every protocol with the "amp" encoder feature,
 #: which reads the joint rotations off ``body_rot``).
+ACTIONS = "actions"  # a ``record`` name that is not a state field: the policy's actions in [-1, 1]
 COMPACT_FIELDS: tuple[str, ...] = ("root_pos", "root_rot", "root_vel", "root_ang_vel", "dof_pos", "dof_vel", "body_pos", "body_rot")
 ALL_FIELDS: tuple[str, ...] = COMPACT_FIELDS + ("body_vel", "body_ang_vel")
 
@@ -189,7 +190,8 @@ def rollout(
     """Run ``policy`` conditioned on ``z`` in every environment of ``env`` for ``steps`` control steps.
 
     ``use_progress`` (N,) bool marks characters whose policy gets a progress-synchronized
-    clock (completeness); default: none.
+    clock (completeness); default: none. ``record`` names fields of the simulator state, and
+    :data:`ACTIONS` for the policy's actions of each step (N, T, A).
     """
     n = env.num_envs
     if z.dim() != 2 or z.shape[0] != n:
@@ -213,10 +215,12 @@ def rollout(
         env.reset_envs(None, clip_ids=start.clip_ids, times=start.times, default_pose=False)
     durations = None if lib is None else lib.durations
     frame = env.sim.state()
-    missing = [f for f in record if not hasattr(frame, f)]
+    state_fields = [f for f in record if f != ACTIONS]
+    missing = [f for f in state_fields if not hasattr(frame, f)]
     if missing:
         raise ValueError(f"cannot record {missing}: the simulator state has no such fields")
-    buffers = {f: torch.empty((n, steps) + tuple(getattr(frame, f).shape[1:]), dtype=torch.float32) for f in record}
+    buffers = {f: torch.empty((n, steps) + tuple(getattr(frame, f).shape[1:]), dtype=torch.float32) for f in state_fields}
+    actions = torch.empty(n, steps, env.num_actions) if ACTIONS in record else None
     obs = env.obs
     failed = torch.zeros(n, steps, dtype=torch.bool)
     fallen = torch.zeros(n, steps, dtype=torch.bool)
@@ -232,4 +236,8 @@ def rollout(
         fallen[:, t] = env.fallen(frame).cpu()
         for f, buf in buffers.items():
             buf[:, t] = getattr(frame, f)
+        if actions is not None:
+            actions[:, t] = action
+    if actions is not None:
+        buffers[ACTIONS] = actions
     return Trajectory(buffers, start.clip_ids.clone(), float(env.dt), failed, fallen)

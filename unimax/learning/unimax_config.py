@@ -98,6 +98,14 @@ class DiscriminatorTrainConfig:
     # 1/(m/s)²: the cpu-ss12 policies' feet make s ≈ 1.5 in training (sampled actions), which at 0.5 costs
     # 53% of the weight with a gradient left; at 4 the cost is saturated there, the same for any slip
     foot_slip_scale: float = 0.5
+    # weight of a smooth-actions term for every environment (0 = off; not the paper's): each step pays
+    # action_rate_weight · (exp(-action_rate_scale · r) - 1) in [-weight, 0], r the mean over the action
+    # dimensions of the squared change of the action since the last step (unimax.learning.regularizers;
+    # docs/EXPERIMENTS.md, "The controller chatters")
+    action_rate_weight: float = 0.0
+    # the clips' own PD targets change by r ≈ 1e-4-3e-3 per step (cost ≈ 0 at 10); the cpu-ss12 policies'
+    # sampled actions by r ≈ 0.05 (exploration noise 2σ² ≈ 0.02 of it), where 10 costs 39% of the weight
+    action_rate_scale: float = 10.0
 
 
 def _check_latent_steps(section: str, low: int, high: int) -> None:
@@ -170,6 +178,8 @@ class UniMaxConfig:
                               f"{self.disc.travel_weight}, {self.disc.travel_window}, {self.disc.travel_scale}")
         if self.disc.foot_slip_weight < 0.0 or self.disc.foot_slip_scale <= 0.0:
             raise ConfigError(f"disc.foot_slip_weight must be >= 0 and disc.foot_slip_scale > 0, got {self.disc.foot_slip_weight}, {self.disc.foot_slip_scale}")
+        if self.disc.action_rate_weight < 0.0 or self.disc.action_rate_scale <= 0.0:
+            raise ConfigError(f"disc.action_rate_weight must be >= 0 and disc.action_rate_scale > 0, got {self.disc.action_rate_weight}, {self.disc.action_rate_scale}")
         for key in ("tracking_weight", "travel_weight"):
             if getattr(self.disc, key) > 0.0 and self.method != "unimax":
                 raise ConfigError(f"disc.{key} needs method=unimax (it rewards center-conditioned environments), got method={self.method}")

@@ -34,6 +34,7 @@ from unimax.learning.checkpoint import read_trainer_checkpoint, restore_rng_stat
 from unimax.learning.discriminator import ConditionalDiscriminator, PolicySampleReplay, discriminator_loss, judging, style_reward
 from unimax.learning.networks import ActorCritic, latent_scale_for
 from unimax.learning.ppo import PPO, RolloutBuffer
+from unimax.learning.regularizers import action_rate, saturating_cost
 from unimax.learning.run_folder import CHECKPOINT_FILE, OpenMode, RunFolderError, cut_logs_to, open_run_folder
 from unimax.learning.run_log import RunLog
 from unimax.learning.skill_source import CalmSkills, CaseSkills, ClusterSkills, SkillSource
@@ -230,7 +231,7 @@ class UniMaxTrainer:
         rewards = style_reward(logits, self.cfg.disc.reward_scale).reshape(t, n)
         trained, stats = self.source.rewards(rewards, buf)
         self.source_stats = {**stats, **self.source.observe_rollout(logits, latents)}
-        buf.rewards = trained + self.alive_bonus(buf.extras["root_height"]) + self.tracking_reward() + self.foot_slip_cost(buf.extras["foot_slip"])
+        buf.rewards = trained + self.alive_bonus(buf.extras["root_height"]) + self.tracking_reward() + self.motion_costs()
         return rewards
 
     def tracking_reward(self) -> Tensor:
@@ -264,13 +265,15 @@ class UniMaxTrainer:
         dones = self.buffer.dones > 0.5
         return self.travel_window(sim.reshape(t, n, 3), ref.reshape(t, n, 3), paid.reshape(t, n), dones, scale).flatten()
 
-    def foot_slip_cost(self, slip: Tensor) -> Tensor:
-        """``disc.foot_slip_weight`` · (exp(−``disc.foot_slip_scale`` · slip) − 1) per step, in [−weight, 0]."""
-        cfg = self.cfg.disc
-        self.source_stats["foot_slip"] = float(slip.mean())  # logged whether or not it is paid: (m/s)² per foot
-        if cfg.foot_slip_weight == 0.0:
-            return torch.zeros_like(slip)
-        return cfg.foot_slip_weight * torch.expm1(-cfg.foot_slip_scale * slip)
+    def motion_costs(self) -> Tensor:
+        """(T, N) ``disc.foot_slip_weight`` and ``disc.action_rate_weight`` costs of the rollout, each
+        w·(exp(−k·x) − 1) ∈ [−w, 0] (:mod:`unimax.learning.regularizers`); both x are logged whether or not paid."""
+        buf, cfg = self.buffer, self.cfg.disc
+        slip = buf.extras["foot_slip"]  # (m/s)² per foot
+        rate = action_rate(buf.actions, buf.dones)
+        self.source_stats["foot_slip"] = float(slip.mean())
+        self.source_stats["action_rate"] = float(rate[1:].mean()) if buf.num_steps > 1 else 0.0  # step 0 is never measured
+        return saturating_cost(slip, cfg.foot_slip_weight, cfg.foot_slip_scale) + saturating_cost(rate, cfg.action_rate_weight, cfg.action_rate_scale)
 
     def alive_bonus(self, root_height: Tensor) -> Tensor:
         """``disc.alive_bonus`` on every step whose root is at least ``disc.alive_min_root_height`` high."""
