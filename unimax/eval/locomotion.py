@@ -194,9 +194,8 @@ def run_locomotion(subject: Subject, motion_lib, space: SkillSpace, cfg: Locomot
             pol = {k: float(v[sel].mean()) for k, v in pol_sum.items() if k != "direction_deg"}
             if acts and window >= 2:
                 pol.update(_smoothness(traj.fields[ACTIONS][sel, :window], dt))
-                if "action_rate" in entry["reference"]:
-                    smooth_pol.append((pol["action_rate"], pol["action_hf_share"]))
-                    smooth_ref.append((entry["reference"]["action_rate"], entry["reference"]["action_hf_share"]))
+                smooth_pol.append((pol["action_rate"], pol["action_hf_share"]))
+                smooth_ref.append((entry["reference"]["action_rate"], entry["reference"]["action_hf_share"]))
             pol["direction_deg"] = _mean_direction(pol_sum["direction_deg"][sel])
             pol["foot_skate"] = float(pol_skate[sel].nanmean())
             pol["feet_low_share"] = float(pol_low_share[sel].mean())

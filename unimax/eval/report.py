@@ -195,7 +195,7 @@ def summary_rows(metrics: dict) -> tuple[list[str], list[list[str]]]:
         row("locomotion: travel direction error (degrees)", [_deg(get(n, "locomotion", "direction_error_mean_deg")) for n in names], "not reported")
         row("locomotion: ground-speed error (m/s)", [_fmt(get(n, "locomotion", "ground_speed_error_mean")) for n in names], "not reported")
         row("locomotion: foot skating (m/s; the clips' in the report)", [_fmt(get(n, "locomotion", "foot_skate_mean")) for n in names], "not reported")
-        row("locomotion: action rate, mean squared change per step (the clips' in the report)", [_fmt4(get(n, "locomotion", "action_rate_mean")) for n in names], "not reported")
+        row("locomotion: action rate, mean squared change per step (the clips' in the report)", [_fmt(get(n, "locomotion", "action_rate_mean"), 4) for n in names], "not reported")
     u = metrics.get("uniformity")
     if u and "uniformity" in u:
         rows.append([f"uniformity: count std / var ({u['uniformity']['n']} distinct centers)", *[f"{u['uniformity']['std']:.1f} / {u['uniformity']['var']:.0f}"] * len(names),
@@ -203,12 +203,8 @@ def summary_rows(metrics: dict) -> tuple[list[str], list[list[str]]]:
     return ["measure", *names, f"paper ({base})"], rows
 
 
-def _fmt(x) -> str:
-    return "-" if x is None else f"{x:.3f}"
-
-
-def _fmt4(x) -> str:
-    return "-" if x is None else f"{x:.4f}"
+def _fmt(x, digits: int = 3) -> str:
+    return "-" if x is None else f"{x:.{digits}f}"
 
 
 def _deg(x) -> str:
@@ -232,8 +228,8 @@ def _locomotion_lines(loco: dict) -> list[str]:
         f"ground-speed error {_fmt(loco['ground_speed_error_mean'])} m/s, turn error {_deg(loco['turn_error_mean_deg'])}; {loco['rollouts_fallen']} rollout(s) fell inside their window (not measured)",
         f"- foot skating (mean horizontal speed of a foot while it stays within {100 * loco['skate_margin']:.1f} cm of its lowest height in the clip): "
         f"rollouts **{_fmt(loco['foot_skate_mean'])} m/s**, the clips themselves {_fmt(loco['foot_skate_clips_mean'])} m/s",
-        f"- action smoothness (the actions that would hold the clip's poses for the clips): mean squared change per step, rollouts **{_fmt4(loco.get('action_rate_mean'))}**, "
-        f"the clips {_fmt4(loco.get('action_rate_clips_mean'))}; share of the actions' variance above 5 Hz, rollouts {_pct(loco.get('action_hf_share_mean'))}, the clips {_pct(loco.get('action_hf_share_clips_mean'))}",
+        f"- action smoothness (the actions that would hold the clip's poses for the clips): mean squared change per step, rollouts **{_fmt(loco.get('action_rate_mean'), 4)}**, "
+        f"the clips {_fmt(loco.get('action_rate_clips_mean'), 4)}; share of the actions' variance above 5 Hz, rollouts {_pct(loco.get('action_hf_share_mean'))}, the clips {_pct(loco.get('action_hf_share_clips_mean'))}",
         "",
         "| clip | ground speed clip / rollout (m/s) | travel speed clip / rollout (m/s) | direction clip / rollout | turn clip / rollout | foot skating clip / rollout (m/s) | action rate clip / rollout | above 5 Hz clip / rollout |",
         "|---|---|---|---|---|---|---|---|",
@@ -247,11 +243,11 @@ def _locomotion_lines(loco: dict) -> list[str]:
         r, p = e["reference"], e.get("rollout")
         if p is None:
             lines.append(f"| {clip} | {r['ground_speed']:.2f} / fell | {r['travel_speed']:.2f} / fell | {r['direction_deg']:+.0f}° / - | {r['turn_deg']:+.0f}° / - | {_fmt(r['foot_skate'])} / - | "
-                         f"{_fmt4(r.get('action_rate'))} / - | {_pct(r.get('action_hf_share'))} / - |")
+                         f"{_fmt(r.get('action_rate'), 4)} / - | {_pct(r.get('action_hf_share'))} / - |")
         else:
             lines.append(f"| {clip} | {r['ground_speed']:.2f} / {p['ground_speed']:.2f} | {r['travel_speed']:.2f} / {p['travel_speed']:.2f} | "
                          f"{r['direction_deg']:+.0f}° / {p['direction_deg']:+.0f}° | {r['turn_deg']:+.0f}° / {p['turn_deg']:+.0f}° | {_fmt(r['foot_skate'])} / {_fmt(p['foot_skate'])} | "
-                         f"{_fmt4(r.get('action_rate'))} / {_fmt4(p.get('action_rate'))} | {_pct(r.get('action_hf_share'))} / {_pct(p.get('action_hf_share'))} |")
+                         f"{_fmt(r.get('action_rate'), 4)} / {_fmt(p.get('action_rate'), 4)} | {_pct(r.get('action_hf_share'))} / {_pct(p.get('action_hf_share'))} |")
     return lines
 
 

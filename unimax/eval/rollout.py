@@ -30,9 +30,9 @@ from unimax.eval.features import FrameFeatures, frame_features
 
 Tensor = torch.Tensor
 
+ACTIONS = "actions"  # a ``record`` name that is not a state field: the policy's actions in [-1, 1]
 #: State fields recorded by default (enough for every protocol with the "amp" encoder feature,
 #: which reads the joint rotations off ``body_rot``).
-ACTIONS = "actions"  # a ``record`` name that is not a state field: the policy's actions in [-1, 1]
 COMPACT_FIELDS: tuple[str, ...] = ("root_pos", "root_rot", "root_vel", "root_ang_vel", "dof_pos", "dof_vel", "body_pos", "body_rot")
 ALL_FIELDS: tuple[str, ...] = COMPACT_FIELDS + ("body_vel", "body_ang_vel")
 

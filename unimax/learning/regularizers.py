@@ -7,8 +7,8 @@ reward. ``x`` is one of:
 - foot slip: the environment's ``info["foot_slip"]``, ground contact · squared horizontal foot speed
   (:func:`unimax.envs.character_env.foot_slip`);
 - action rate (:func:`action_rate`): how far the PD targets jump from one control step to the next.
-  The ``cpu-ss12`` controllers chatter: their deterministic actions change 5–20× more per step than
-  the clips' own PD targets, most of it above 5 Hz (docs/EXPERIMENTS.md, "The controller chatters").
+  The ``cpu-ss12`` controllers chatter: their deterministic actions change 15–23× more per step than
+  the actions that hold the clips' poses, most of it above 5 Hz (docs/EXPERIMENTS.md, "The controller chatters").
 """
 
 from __future__ import annotations

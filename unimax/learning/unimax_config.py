@@ -103,7 +103,7 @@ class DiscriminatorTrainConfig:
     # dimensions of the squared change of the action since the last step (unimax.learning.regularizers;
     # docs/EXPERIMENTS.md, "The controller chatters")
     action_rate_weight: float = 0.0
-    # the clips' own PD targets change by r ≈ 1e-4-3e-3 per step (cost ≈ 0 at 10); the cpu-ss12 policies'
+    # the clips' own PD targets change by r ≈ 1e-4-4e-3 per step (cost ≈ 0 at 10); the cpu-ss12 policies'
     # sampled actions by r ≈ 0.05 (exploration noise 2σ² ≈ 0.02 of it), where 10 costs 39% of the weight
     action_rate_scale: float = 10.0
 
