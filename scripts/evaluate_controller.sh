@@ -6,7 +6,7 @@
 #   survival         deterministic (and sampled) actions from each clip's first frame, 10 s
 #   completeness     the combo clips, u alone with progress-synchronized states (strict and literal rule)
 #   coverage         512 sphere embeddings x 600 steps against the dataset's frames
-#   locomotion       u_i from each clip's first frame: root travel speed, direction and turn, foot skating, against the clip's (not a paper protocol)
+#   locomotion       u_i from each clip's first frame: root travel speed, direction and turn, foot skating, action rate, against the clip's (not a paper protocol)
 # Each protocol writes OUT/<protocol>_<variant>/report.md and metrics.json; OUT/summary.md collects them.
 # EVAL_EXTRA adds arguments to every call (e.g. EVAL_EXTRA=--quick for a smoke run at small sizes).
 set -euo pipefail
@@ -67,6 +67,9 @@ for m in sorted(out.glob("*/metrics.json")):
             lines.append(f"| locomotion from clip start, deterministic: travel speed / the clip's on {v['moving_clips']} moving clips; direction error; turn error (not a paper protocol) | "
                          f"{travel}; {v['turn_error_mean_deg']:.0f}° |")
             lines.append(f"| locomotion: foot skating, rollouts / the clips (m/s; not a paper protocol) | {v['foot_skate_mean']:.2f} / {v['foot_skate_clips_mean']:.2f} |")
+            if "action_rate_mean" in v:  # policies only (unimax/eval/smoothness.py)
+                lines.append(f"| locomotion: action rate, rollouts / the clips' holding actions; share above 5 Hz (not a paper protocol) | "
+                             f"{v['action_rate_mean']:.4f} / {v['action_rate_clips_mean']:.4f}; {100 * v['action_hf_share_mean']:.0f}% / {100 * v['action_hf_share_clips_mean']:.0f}% |")
         if "coverage" in s:
             v = s["coverage"]["sources"]["sphere"]
             lines.append(f"| coverage, {metrics['config']['coverage']['num_rollouts']} sphere embeddings x {metrics['config']['coverage']['steps']} steps | {100 * v['coverage']:.1f}% |")
