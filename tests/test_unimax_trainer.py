@@ -8,6 +8,7 @@ import torch
 from unimax.config import load_config
 from unimax.encoder.artifact import EncoderDatasetMismatch
 from unimax.learning.checkpoint import load_checkpoint
+from unimax.learning.regularizers import action_rate
 from unimax.learning.unimax_config import UniMaxConfig
 from unimax.learning.unimax_trainer import BUILTIN_MANIFEST, UniMaxTrainer
 
@@ -110,6 +111,22 @@ def test_action_rate_cost_is_paid_on_the_rollouts_own_action_changes(builtin_enc
     torch.testing.assert_close(buf.rewards - style, 0.3 * (torch.exp(-10.0 * rate) - 1.0))
     assert trainer.source_stats["action_rate"] == pytest.approx(float(rate[1:].mean()))
     assert bool((rate[1:] > 0).any()), "sampled actions change from step to step"
+
+
+def test_motion_costs_start_after_the_given_samples(builtin_encoder, tmp_path):
+    """disc.motion_costs_start_samples: rollouts that begin before it pay no cost (but log the action rate),
+    the first one that begins at it pays the full cost, as a run resumed there with the cost switched on would."""
+    trainer = UniMaxTrainer(_config(builtin_encoder, tmp_path, "disc.action_rate_weight=0.3", "disc.motion_costs_start_samples=64"), quiet=True)
+    assert trainer.buffer.num_steps * trainer.buffer.num_envs == 64, "this test assumes 8 steps x 8 environments per rollout"
+    trainer.collect()
+    style = trainer.compute_rewards()
+    torch.testing.assert_close(trainer.buffer.rewards, style)
+    assert trainer.source_stats["action_rate"] > 0.0
+    trainer.collect()
+    style = trainer.compute_rewards()
+    rate = action_rate(trainer.buffer.actions, trainer.buffer.dones)
+    torch.testing.assert_close(trainer.buffer.rewards - style, 0.3 * torch.expm1(-10.0 * rate))
+    assert bool((trainer.buffer.rewards < style).any())
 
 
 def test_dataset_mean_init_targets_the_mean_pose(builtin_encoder, tmp_path):

@@ -106,6 +106,10 @@ class DiscriminatorTrainConfig:
     # the clips' own PD targets change by r ≈ 1e-4-4e-3 per step (cost ≈ 0 at 10); the cpu-ss12 policies'
     # sampled actions by r ≈ 0.05 (exploration noise 2σ² ≈ 0.02 of it), where 10 costs 39% of the weight
     action_rate_scale: float = 10.0
+    # samples before the foot-slip and action-rate costs are paid (0 = from the first rollout): a policy
+    # that cannot stand yet learns to fall sooner when each step costs, and the chatter the cost is for
+    # comes only with balance (docs/EXPERIMENTS.md, "A smooth-actions cost once the policy stands")
+    motion_costs_start_samples: int = 0
 
 
 def _check_latent_steps(section: str, low: int, high: int) -> None:
@@ -180,6 +184,8 @@ class UniMaxConfig:
             raise ConfigError(f"disc.foot_slip_weight must be >= 0 and disc.foot_slip_scale > 0, got {self.disc.foot_slip_weight}, {self.disc.foot_slip_scale}")
         if self.disc.action_rate_weight < 0.0 or self.disc.action_rate_scale <= 0.0:
             raise ConfigError(f"disc.action_rate_weight must be >= 0 and disc.action_rate_scale > 0, got {self.disc.action_rate_weight}, {self.disc.action_rate_scale}")
+        if self.disc.motion_costs_start_samples < 0:
+            raise ConfigError(f"disc.motion_costs_start_samples must be >= 0, got {self.disc.motion_costs_start_samples}")
         for key in ("tracking_weight", "travel_weight"):
             if getattr(self.disc, key) > 0.0 and self.method != "unimax":
                 raise ConfigError(f"disc.{key} needs method=unimax (it rewards center-conditioned environments), got method={self.method}")

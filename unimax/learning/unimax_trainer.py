@@ -267,12 +267,16 @@ class UniMaxTrainer:
 
     def motion_costs(self) -> Tensor:
         """(T, N) ``disc.foot_slip_weight`` and ``disc.action_rate_weight`` costs of the rollout, each
-        w·(exp(−k·x) − 1) ∈ [−w, 0] (:mod:`unimax.learning.regularizers`); both x are logged whether or not paid."""
+        w·(exp(−k·x) − 1) ∈ [−w, 0] (:mod:`unimax.learning.regularizers`), paid on the rollouts that begin
+        at or after ``disc.motion_costs_start_samples``; both x are logged whether or not paid."""
         buf, cfg = self.buffer, self.cfg.disc
         slip = buf.extras["foot_slip"]  # (m/s)² per foot
         rate = action_rate(buf.actions, buf.dones)
         self.source_stats["foot_slip"] = float(slip.mean())
         self.source_stats["action_rate"] = float(rate[1:].mean()) if buf.num_steps > 1 else 0.0  # step 0 is never measured
+        rollout_start = self.samples - buf.num_steps * buf.num_envs  # collect() has counted this rollout
+        if rollout_start < cfg.motion_costs_start_samples:
+            return torch.zeros_like(rate)
         return saturating_cost(slip, cfg.foot_slip_weight, cfg.foot_slip_scale) + saturating_cost(rate, cfg.action_rate_weight, cfg.action_rate_scale)
 
     def alive_bonus(self, root_height: Tensor) -> Tensor:
