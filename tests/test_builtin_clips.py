@@ -52,6 +52,7 @@ def test_check_clip_is_clean(shipped, character_name, request):
         assert report.fk_error_cm < 1e-3, (clip.name, report)
         assert report.worst_limit_violation_deg == 0.0, (clip.name, report)
         assert report.worst_limit_joint == "-"
+        assert report.worst_unreachable_deg == 0.0 and report.worst_unreachable_joint == "-"
 
 
 def _lowest_foot_per_frame(clip, character) -> np.ndarray:

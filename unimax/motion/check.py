@@ -1,9 +1,12 @@
-"""Is a clip right for a character? Forward-kinematics error, joint-limit violations, height.
+"""Is a clip right for a character? Forward-kinematics error, joint ranges, height.
 
 The FK error is measured against MuJoCo itself: the clip is converted to ``qpos``,
 MuJoCo's ``mj_kinematics`` places the bodies, and their positions are compared with
 the positions implied by the file's own skeleton tree. A wrong Euler order, axis or
 quaternion convention shows up here as centimetres, not as a silently bad policy.
+Joint ranges are reported twice: how far the hinge angles overshoot them, and how far the
+pose is from the nearest one the ranges allow, as a rotation (``unimax.character.reach``);
+the second is what a simulated character cannot imitate.
 """
 
 from __future__ import annotations
@@ -16,9 +19,14 @@ import numpy as np
 import torch
 
 from unimax.character.character import Character
+from unimax.character.reach import unreachable_angles
 from unimax import rotations as rot
 from unimax.motion.clip import MotionClip
 from unimax.motion.motion_lib import convert_clip
+
+
+#: Angles to the nearest reachable rotation below this are acos's rounding near 1, not a pose out of reach.
+REACH_TOLERANCE_DEG = 1e-3
 
 
 @dataclass
@@ -30,6 +38,8 @@ class ClipReport:
     fk_error_cm: float  # max over frames and bodies
     worst_limit_joint: str
     worst_limit_violation_deg: float
+    worst_unreachable_joint: str
+    worst_unreachable_deg: float  # angle to the nearest in-range rotation, max over frames
     lowest_body: str
     lowest_body_height: float  # m, min over frames
 
@@ -69,6 +79,11 @@ def check_clip(clip: MotionClip, character: Character) -> ClipReport:
     per_dof = violation.max(axis=0)
     worst = int(per_dof.argmax())
 
+    local_rot = torch.as_tensor(clip.local_rotation[:, order], dtype=torch.float64)
+    per_joint = np.degrees(unreachable_angles(character, local_rot).max(dim=0).values.numpy())
+    per_joint[per_joint < REACH_TOLERANCE_DEG] = 0.0
+    far = int(per_joint.argmax())
+
     heights = sim_pos[..., 2].min(axis=0)
     low = int(heights.argmin())
     return ClipReport(
@@ -79,6 +94,8 @@ def check_clip(clip: MotionClip, character: Character) -> ClipReport:
         fk_error_cm=fk_err,
         worst_limit_joint=character.dof_names[worst] if per_dof[worst] > 0 else "-",
         worst_limit_violation_deg=float(np.degrees(per_dof[worst])),
+        worst_unreachable_joint=character.joints[far].name if per_joint[far] > 0 else "-",
+        worst_unreachable_deg=float(per_joint[far]),
         lowest_body=character.body_names[low],
         lowest_body_height=float(heights[low]),
     )

@@ -17,7 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     motion = sub.add_parser("motion", help="inspect and render motion clips")
     msub = motion.add_subparsers(dest="motion_command", required=True)
 
-    check = msub.add_parser("check", help="per-clip FK error, joint-limit violations, lowest body")
+    check = msub.add_parser("check", help="per-clip FK error, joint ranges (angles over range; rotation out of reach), lowest body")
     check.add_argument("path", help="a motion file, a folder of clips, or a manifest (.yaml)")
     check.add_argument("--character", default="warrior", help="humanoid, warrior, or an MJCF path")
     check.add_argument("--fk-tolerance-cm", type=float, default=1.0, help="fail if any clip's max FK error exceeds this")
@@ -48,12 +48,13 @@ def check_dataset(path: str | Path, character_name: str) -> tuple[list[ClipRepor
 
 
 def format_reports(reports: list[ClipReport]) -> str:
-    header = f"{'clip':<44} {'frames':>6} {'fps':>6} {'dur s':>6} {'FK cm':>8} {'worst limit (deg)':>30} {'lowest body (m)':>24}"
+    header = f"{'clip':<44} {'frames':>6} {'fps':>6} {'dur s':>6} {'FK cm':>8} {'angles over range (deg)':>30} {'out of reach (deg)':>26} {'lowest body (m)':>24}"
     lines = [header, "-" * len(header)]
     for r in reports:
         limit = f"{r.worst_limit_joint} {r.worst_limit_violation_deg:.1f}" if r.worst_limit_joint != "-" else "-"
+        reach = f"{r.worst_unreachable_joint} {r.worst_unreachable_deg:.1f}" if r.worst_unreachable_joint != "-" else "-"
         lines.append(
-            f"{r.name:<44} {r.frames:>6d} {r.fps:>6.2f} {r.duration:>6.2f} {r.fk_error_cm:>8.5f} {limit:>30} {r.lowest_body + ' ' + format(r.lowest_body_height, '.3f'):>24}"
+            f"{r.name:<44} {r.frames:>6d} {r.fps:>6.2f} {r.duration:>6.2f} {r.fk_error_cm:>8.5f} {limit:>30} {reach:>26} {r.lowest_body + ' ' + format(r.lowest_body_height, '.3f'):>24}"
         )
     return "\n".join(lines)
 
