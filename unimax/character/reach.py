@@ -14,12 +14,9 @@ import torch
 
 from unimax import rotations as rot
 from unimax.character.character import Character
+from unimax.character.kinematics import dofs_from_local_rotations, local_rotations_from_dofs
 
 Tensor = torch.Tensor
-
-
-def _hinge_quat(axis: Tensor, angle: Tensor) -> Tensor:
-    return rot.quat_from_axis_angle(axis.expand(angle.shape + (3,)), angle)
 
 
 def _in_box(e: Tensor, lower: Tensor, upper: Tensor) -> Tensor:
@@ -82,15 +79,13 @@ def unreachable_angles(character: Character, local_rot: Tensor) -> Tensor:
     upper_all = torch.tensor(character.dof_upper, dtype=torch.float64)
     frames = local_rot.shape[0]
     out = torch.zeros(frames, len(character.joints), dtype=torch.float64)
+    hinge = [j for j, joint in enumerate(character.joints) if joint.dof_count == 1]
     ball = [j for j, joint in enumerate(character.joints) if joint.dof_count == 3]
-    for j, joint in enumerate(character.joints):
-        if joint.dof_count == 1:
-            q = local_rot[:, joint.body_index]
-            axis = torch.tensor(joint.axes[0], dtype=torch.float64)
-            twist = 2.0 * torch.atan2((q[:, :3] * axis).sum(-1), q[:, 3])
-            twist = torch.remainder(twist + torch.pi, 2 * torch.pi) - torch.pi
-            lo, hi = lower_all[joint.dof_start], upper_all[joint.dof_start]
-            out[:, j] = rot.quat_angle_between(_hinge_quat(axis, torch.clamp(twist, lo, hi)), q)
+    if hinge:
+        # the hinges' twist angles (their 3-DoF entries are unused here), clamped, turned back into rotations
+        clamped = torch.clamp(dofs_from_local_rotations(character, local_rot), lower_all, upper_all)
+        bodies = [character.joints[j].body_index for j in hinge]
+        out[:, hinge] = rot.quat_angle_between(local_rotations_from_dofs(character, clamped)[:, bodies], local_rot[:, bodies])
     if ball:
         joints = [character.joints[j] for j in ball]
         q = local_rot[:, [joint.body_index for joint in joints]].reshape(-1, 4)  # (T * J3, 4), joint fastest
