@@ -346,3 +346,56 @@ def test_resume_with_other_network_sizes_names_the_differing_keys(builtin_encode
     assert "learning_rate" not in str(err.value), "settings a resume may change are not named"
     assert "\n" not in str(err.value)
     assert (tmp_path / "scalars.csv").read_text() == before, "a refused resume touches nothing"
+
+
+# ---------------------------------------------------------------- does D read z (unimax.learning.z_reading)
+
+
+def test_reward_matrix_scores_each_clips_samples_under_every_center():
+    """A hand-set D with logit = relu(v·z) + relu(x_0): R[m, n] = mean over clip m's samples of 2·softplus(that)."""
+    from unimax.learning.discriminator import ConditionalDiscriminator
+    from unimax.learning.z_reading import reward_matrix
+
+    disc = ConditionalDiscriminator(frame_dim=3, latent_dim=4, num_frames=1, hidden=(2,), normalize_obs=False)
+    v = torch.tensor([1.0, -2.0, 0.5, 3.0])
+    with torch.no_grad():
+        first = disc.trunk[0]
+        first.weight.zero_(), first.bias.zero_()
+        first.weight[0, 3:] = v  # unit 0 reads z
+        first.weight[1, 0] = 1.0  # unit 1 reads the first observation
+        disc.logit_layer.weight.fill_(1.0), disc.logit_layer.bias.zero_()
+    gen = torch.Generator().manual_seed(0)
+    samples, centers = torch.randn(10, 3, generator=gen), torch.nn.functional.normalize(torch.randn(3, 4, generator=gen), dim=1)
+    clips = torch.tensor([0, 0, 0, 2, 2, 0, 2, 2, 0, 0])  # clip 1 has no samples
+    matrix, counts = reward_matrix(disc, lambda z: z, samples, clips, centers, scale=2.0)
+    assert counts.tolist() == [6, 0, 4]
+    assert torch.isnan(matrix[1]).all()
+    for m in (0, 2):
+        for n in range(3):
+            x = samples[clips == m, 0]
+            expected = (2.0 * torch.log1p(torch.exp(torch.relu(v @ centers[n]) + torch.relu(x)))).mean()
+            torch.testing.assert_close(matrix[m, n], expected)
+
+
+def test_own_rank_and_margin_of_a_hand_matrix():
+    from unimax.learning.z_reading import ZReading
+
+    m = torch.tensor([[2.0, 1.0, 0.5], [1.5, 1.0, 0.2], [0.1, 0.9, 0.3]])
+    assert ZReading.own_rank(m).tolist() == [0, 1, 1]
+    torch.testing.assert_close(ZReading.margin(m), torch.tensor([1.0, -0.5, -0.6]))
+
+
+def test_judge_z_reads_a_run_and_writes_its_matrices(builtin_encoder, tmp_path):
+    from unimax.learning.z_reading import format_reading, read_z, write_reading
+
+    UniMaxTrainer(_config(builtin_encoder, tmp_path, "checkpoint_every=1"), quiet=True).train(max_iterations=1)
+    reading = read_z(tmp_path, num_envs=10, steps=12, data_samples=500, deterministic=True)
+    k = len(reading.clip_names)
+    assert reading.policy.shape == reading.data.shape == (k, k)
+    assert int(reading.policy_samples.sum()) == 10 * 12  # every policy transition lands in its clip's row
+    seen = reading.policy_samples > 0
+    assert torch.isfinite(reading.policy[seen]).all() and torch.isnan(reading.policy[~seen]).all()
+    assert torch.isfinite(reading.data).all() and (reading.data > 0).all()  # 2·softplus > 0
+    assert f"of {k} clips" in format_reading(reading)
+    png = write_reading(reading, tmp_path / "z")
+    assert png.stat().st_size > 0 and len((tmp_path / "z" / "z_reading.csv").read_text().splitlines()) == 1 + 2 * k * k

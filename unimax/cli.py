@@ -20,6 +20,7 @@ COMMAND_MODULES: list[str] = [
     "unimax.encoder.commands",
     "unimax.learning.commands",
     "unimax.learning.judge",
+    "unimax.learning.z_reading",
     "unimax.learning.pack",
     "unimax.demo",
     "unimax.eval.commands",

@@ -29,15 +29,14 @@ from unimax.learning.unimax_config import UniMaxConfig
 INITIAL = "init"  # the policy the run started from (rebuilt from its seed)
 
 
-def judge_policies(run: str | Path, policies: list[str], iterations: int = 4, deterministic: bool = False, quiet: bool = True) -> list[dict]:
-    """Mean style reward per step and episode length of each policy, all scored by ``run``'s discriminator.
-
-    ``deterministic`` acts with each policy's mean action (its std set to e^-20), which
-    compares what the policies learned apart from how much exploration noise they carry.
-    """
+def judging_trainer(run: str | Path, policy: str | None = None, deterministic: bool = False, num_envs: int | None = None,
+                    horizon: int | None = None, seed: int | None = None, final: dict | None = None, quiet: bool = True):
+    """(trainer, config, the policy's checkpoint or None for ``INITIAL``): fresh environments of ``run``'s config with ``run``'s final discriminator and ``policy``
+    (a checkpoint or snapshot; ``INITIAL``: the untrained one; None: ``run``'s own). ``deterministic`` sets the
+    policy's std to e^-20 (its mean action); ``num_envs``, ``horizon`` and ``seed`` replace the run's."""
     from unimax.learning.unimax_trainer import UniMaxTrainer
 
-    final = read_trainer_checkpoint(str(run))
+    final = final if final is not None else read_trainer_checkpoint(str(run))
     if final["config"].get("method") == "calm":
         raise ValueError(
             f"{run}: unimax judge scores UniMax runs only; a CALM policy's z comes from its own encoder, which a snapshot "
@@ -45,28 +44,46 @@ def judge_policies(run: str | Path, policies: list[str], iterations: int = 4, de
         )
     cfg = _build(UniMaxConfig, final["config"], "", str(run))
     cfg = dataclasses.replace(cfg, out=str(Path(run) / "judge"))
+    if num_envs is not None:
+        cfg = dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, num_envs=num_envs))
+    if horizon is not None:
+        cfg = dataclasses.replace(cfg, horizon=horizon)
+    if seed is not None:
+        cfg = dataclasses.replace(cfg, seed=seed)
+    trainer = UniMaxTrainer(cfg, quiet=quiet)  # the config's seed: the same environments, starts and skills for every policy
+    state = None
+    if policy != INITIAL:
+        state = final if policy is None else read_trainer_checkpoint(policy)
+        if state.get("dataset_hash") != final["dataset_hash"]:
+            raise ValueError(f"{policy} was trained on another dataset than {run}")
+        space, run_space = state["config"]["skills"]["progress_space"], final["config"]["skills"]["progress_space"]
+        if space != run_space:
+            raise ValueError(f"{policy} adds its progress encoding in {space!r} space, {run} in {run_space!r}: the judge would feed it the wrong input")
+        trainer.policy.load_state_dict(state["ppo"]["policy"])
+    trainer.disc.load_state_dict(final["disc"])
+    if deterministic:
+        with torch.no_grad():
+            trainer.policy.log_std.fill_(-20.0)
+    return trainer, cfg, state
+
+
+def judge_policies(run: str | Path, policies: list[str], iterations: int = 4, deterministic: bool = False, quiet: bool = True) -> list[dict]:
+    """Mean style reward per step and episode length of each policy, all scored by ``run``'s discriminator.
+
+    ``deterministic`` acts with each policy's mean action (its std set to e^-20), which
+    compares what the policies learned apart from how much exploration noise they carry.
+    """
+    final = read_trainer_checkpoint(str(run))
     rows = []
     for spec in policies:
-        trainer = UniMaxTrainer(cfg, quiet=quiet)  # same seed: same environments, starts and skills for every policy
-        if spec != INITIAL:
-            state = read_trainer_checkpoint(spec)
-            if state.get("dataset_hash") != final["dataset_hash"]:
-                raise ValueError(f"{spec} was trained on another dataset than {run}")
-            space, run_space = state["config"]["skills"]["progress_space"], final["config"]["skills"]["progress_space"]
-            if space != run_space:
-                raise ValueError(f"{spec} adds its progress encoding in {space!r} space, {run} in {run_space!r}: the judge would feed it the wrong input")
-            trainer.policy.load_state_dict(state["ppo"]["policy"])
-        trainer.disc.load_state_dict(final["disc"])
-        if deterministic:
-            with torch.no_grad():
-                trainer.policy.log_std.fill_(-20.0)
+        trainer, _, state = judging_trainer(run, spec, deterministic=deterministic, final=final, quiet=quiet)
         rewards, lengths = [], []
         for _ in range(iterations):
             trainer.collect(update_normalizer=spec == INITIAL)  # the untrained policy learns its statistics as in training
             rewards.append(trainer.compute_rewards().mean())
             lengths.extend(trainer.stats.lengths)
             trainer.stats.pop()
-        samples = 0 if spec == INITIAL else int(state.get("samples", 0))
+        samples = 0 if state is None else int(state.get("samples", 0))
         rows.append({
             "policy": spec,
             "trained_samples": samples,
