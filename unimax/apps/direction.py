@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import torch
 
+from unimax.motion.manifest import short_clip_name
 from unimax.tasks.geometry import to_heading_frame
 from unimax.tasks.rewards import normalize_latent
 
@@ -66,10 +67,6 @@ def clip_motions(motion_lib) -> list[ClipMotion]:
     return out
 
 
-def _short(name: str) -> str:
-    return name.removeprefix("RL_Avatar_").removesuffix("_Motion")
-
-
 def _wrap(a: float) -> float:
     return math.atan2(math.sin(a), math.cos(a))
 
@@ -89,8 +86,8 @@ class ScriptedHeading:
         self.current: ClipMotion | None = None
 
     def describe(self) -> str:
-        loco = ", ".join(f"{_short(m.name)} ({math.degrees(m.angle):+.0f}°, {m.speed:.1f} m/s)" for m in self.locomotion) or "none"
-        return f"{self.kind}: idle clip {_short(self.idle.name)}; locomotion clips {loco}"
+        loco = ", ".join(f"{short_clip_name(m.name)} ({math.degrees(m.angle):+.0f}°, {m.speed:.1f} m/s)" for m in self.locomotion) or "none"
+        return f"{self.kind}: idle clip {short_clip_name(self.idle.name)}; locomotion clips {loco}"
 
     def reset(self) -> None:
         self.current = None

@@ -34,6 +34,7 @@ import numpy as np
 from unimax.apps.scene import CharacterDrawing
 from unimax.apps.session import SKILL
 from unimax.apps.simulation import REFERENCE_OFFSET, PlayWorld
+from unimax.motion.manifest import short_clip_name as short_name  # RL_Avatar_Atk_Stab_Motion -> Atk_Stab
 
 SKILL_KEYS = list("1234567890") + list("QETYUIOFGHJLZXVBN")
 TIME_SCALES = (1.0, 0.5, 0.25, 0.1)
@@ -43,11 +44,6 @@ SIM_COLOR = None  # the MJCF materials
 REFERENCE_COLOR = (90, 160, 255)
 REFERENCE_OPACITY = 0.45
 LABEL_HEIGHT = 1.95  # m above the ground
-
-
-def short_name(clip: str) -> str:
-    """``RL_Avatar_Atk_Stab_Motion`` -> ``Atk_Stab`` (the Sword&Shield files' prefix and suffix off)."""
-    return clip.removeprefix("RL_Avatar_").removesuffix("_Motion")
 
 
 class PlayApp:

@@ -26,7 +26,9 @@ from pathlib import Path
 import torch
 from torch import Tensor
 
+from unimax.learning.checkpoint import read_trainer_checkpoint
 from unimax.learning.discriminator import judging, style_reward
+from unimax.motion.manifest import short_clip_name
 
 
 @dataclass
@@ -79,9 +81,11 @@ def read_z(run: str | Path, policy: str | None = None, num_envs: int = 96, steps
     training), long enough that most transitions are far from the reset states."""
     from unimax.learning.judge import judging_trainer
 
-    trainer, cfg, _ = judging_trainer(run, policy, deterministic=deterministic, num_envs=num_envs, horizon=steps, seed=seed)
-    if cfg.method != "unimax":
-        raise ValueError(f"{run}: unimax judge-z reads UniMax runs (z from stage-1 clusters); this run's method is {cfg.method}")
+    final = read_trainer_checkpoint(str(run))
+    method = final["config"].get("method", "unimax")
+    if method != "unimax":  # refused before any environment is built
+        raise ValueError(f"{run}: unimax judge-z reads UniMax runs (z from stage-1 clusters); this run's method is {method}")
+    trainer, cfg, _ = judging_trainer(run, policy, deterministic=deterministic, num_envs=num_envs, horizon=steps, seed=seed, final=final)
     source, centers = trainer.source, trainer.source.centers()
     trainer.collect(update_normalizer=False)
     samples = trainer.buffer.extras["disc_obs"].reshape(-1, trainer.buffer.extras["disc_obs"].shape[-1])
@@ -94,12 +98,8 @@ def read_z(run: str | Path, policy: str | None = None, num_envs: int = 96, steps
     return ZReading(list(trainer.lib.clip_names), policy_matrix, data_matrix, counts)
 
 
-def short_name(clip: str) -> str:
-    return clip.removeprefix("RL_Avatar_").removesuffix("_Motion")
-
-
 def format_reading(r: ZReading) -> str:
-    names = [short_name(n) for n in r.clip_names]
+    names = [short_clip_name(n) for n in r.clip_names]
     width = max(len(n) for n in names)
     lines = []
     for title, m in (("policy transitions while performing the row's clip", r.policy), ("dataset transitions of the row's clip", r.data)):
@@ -128,7 +128,7 @@ def write_reading(r: ZReading, out: str | Path) -> Path:
             for i, a in enumerate(r.clip_names):
                 for j, b in enumerate(r.clip_names):
                     w.writerow([kind, a, b, f"{float(m[i, j]):.6f}"])
-    names = [short_name(n) for n in r.clip_names]
+    names = [short_clip_name(n) for n in r.clip_names]
     fig, axes = plt.subplots(1, 2, figsize=(13, 5.6))
     for ax, m, title in ((axes[0], r.policy, "policy performing the row's clip"), (axes[1], r.data, "dataset transitions of the row's clip")):
         im = ax.imshow(m.numpy(), cmap="viridis")
