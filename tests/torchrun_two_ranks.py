@@ -20,7 +20,11 @@ trainer.train(max_iterations=2)
 changed = any(not torch.equal(a, b) for a, b in zip(before, trainer.policy.parameters()))
 # the ranks saw different rollouts, yet hold identical networks and normalizers
 same = dist_utils.all_equal(trainer.policy) and dist_utils.all_equal(trainer.disc)
-print(f"rank {trainer.rank}: parameters changed {changed}, identical across ranks {same}", flush=True)
+# samples count the whole run's (2 iterations x 8 steps x 8 environments x 2 processes)
+counted = trainer.samples == 2 * 8 * 8 * 2
+# one process's "go on" (its own clock past the deadline) stops both
+agreed = dist_utils.all_agree(trainer.rank == 1) is False and dist_utils.all_agree(True) is True
+print(f"rank {trainer.rank}: parameters changed {changed}, identical across ranks {same}, samples {trainer.samples}, agree {agreed}", flush=True)
 trainer.env.close()
 dist_utils.shutdown()  # exiting with gloo's threads alive can abort the process ("terminate called ...")
-sys.exit(0 if (changed and same) else 1)
+sys.exit(0 if (changed and same and counted and agreed) else 1)

@@ -27,7 +27,9 @@ def init_from_environment() -> bool:
     """Join the process group torchrun describes in the environment; False when not launched so."""
     if int(os.environ.get("WORLD_SIZE", "1")) <= 1 or (dist.is_available() and dist.is_initialized()):
         return world_size() > 1
-    backend = "nccl" if torch.cuda.is_available() else "gloo"
+    # collectives go by the tensor's device: the trainer's networks are on the CPU (gloo) even
+    # where the environments run on a GPU (mjx), and nccl alone cannot reduce CPU tensors
+    backend = "cpu:gloo,cuda:nccl" if torch.cuda.is_available() else "gloo"
     dist.init_process_group(backend=backend)
     return True
 
@@ -43,6 +45,25 @@ def shutdown() -> None:
     if dist.is_available() and dist.is_initialized():
         dist.barrier()
         dist.destroy_process_group()
+
+
+def all_agree(flag: bool) -> bool:
+    """True only when ``flag`` is true in every process: the decision to go on that all of them
+    take together (a process that stopped alone would leave the others waiting in an all-reduce)."""
+    if world_size() == 1:
+        return flag
+    t = torch.tensor([1 if flag else 0], dtype=torch.int32)
+    dist.all_reduce(t, op=dist.ReduceOp.MIN)
+    return bool(t.item())
+
+
+def mean_over_processes(value: float) -> float:
+    """The mean of a scalar over the processes (itself in a single process)."""
+    if world_size() == 1:
+        return value
+    t = torch.tensor([value], dtype=torch.float64)
+    dist.all_reduce(t)
+    return float(t.item()) / world_size()
 
 
 def broadcast_module(module: nn.Module, src: int = 0) -> None:

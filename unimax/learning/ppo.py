@@ -21,6 +21,7 @@ from typing import Any, Iterator, Literal, Protocol
 import torch
 from torch import nn
 
+from unimax.learning import distributed as dist_utils
 from unimax.learning.networks import ActionSample, ActorCritic, PolicyEvaluation
 
 # --------------------------------------------------------------------------------------
@@ -401,7 +402,8 @@ class PPO:
                 for k, v in stats.items():
                     sums[k] = sums.get(k, 0.0) + v
                 count += 1
-                if cfg.target_kl is not None and pl.approx_kl.item() > cfg.target_kl:
+                # in data-parallel training every process stops at the same step: on the mean KL
+                if cfg.target_kl is not None and dist_utils.mean_over_processes(pl.approx_kl.item()) > cfg.target_kl:
                     stop = True
             if stop:
                 break

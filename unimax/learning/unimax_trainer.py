@@ -215,7 +215,7 @@ class UniMaxTrainer:
                 self.z = self.z.clone()
                 self.use_center = self.use_center.clone()
                 self.z[ids], self.use_center[ids] = new_z, new_center
-        self.samples += self.cfg.horizon * env.num_envs
+        self.samples += self.cfg.horizon * env.num_envs * self.world  # the run's samples, over every process
 
     @torch.no_grad()
     def compute_rewards(self) -> Tensor:
@@ -342,7 +342,7 @@ class UniMaxTrainer:
         disc_stats = self.update_discriminator()
         t_end = time.perf_counter()
         self.iteration += 1
-        steps = self.cfg.horizon * self.env.num_envs
+        steps = self.cfg.horizon * self.env.num_envs * self.world
         return {
             "style_reward": float(rewards.mean()),
             "sim_failures": float(self.sim_failures),
@@ -440,7 +440,9 @@ class UniMaxTrainer:
         last: dict[str, float] = {}
         done_iterations = 0
         try:
-            while self.samples < cfg.total_samples and (max_iterations is None or done_iterations < max_iterations) and time.time() < deadline:
+            while dist_utils.all_agree(  # every process stops at the same iteration, though each reads its own clock
+                self.samples < cfg.total_samples and (max_iterations is None or done_iterations < max_iterations) and time.time() < deadline
+            ):
                 stats = self.iterate()
                 self.wall_s = log.wall_s()
                 done_iterations += 1
