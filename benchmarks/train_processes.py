@@ -21,12 +21,13 @@ import re
 import subprocess
 import sys
 import tempfile
-import time
 
 from unimax.config import load_config
 from unimax.learning import distributed as dist_utils
 from unimax.learning.unimax_config import UniMaxConfig
 from unimax.learning.unimax_trainer import UniMaxTrainer
+
+from train_throughput import trainer_rate  # noqa: E402  (beside this file: python benchmarks/X.py puts benchmarks/ on sys.path)
 
 RESULT = re.compile(r"trainer samples/s: ([0-9.]+)")
 
@@ -34,13 +35,7 @@ RESULT = re.compile(r"trainer samples/s: ([0-9.]+)")
 def measure(preset: str, overrides: list[str], iterations: int) -> float:
     """Samples/s of the whole run (every process) over ``iterations`` trainer iterations after one warm-up."""
     trainer = UniMaxTrainer(load_config(UniMaxConfig, preset, overrides), quiet=True)
-    trainer.iterate()
-    dist_utils.barrier()
-    t0 = time.perf_counter()
-    for _ in range(iterations):
-        trainer.iterate()
-    dist_utils.barrier()
-    rate = iterations * trainer.cfg.horizon * trainer.env.num_envs * trainer.world / (time.perf_counter() - t0)
+    rate, _ = trainer_rate(trainer, iterations)  # every iteration's all-reduces keep the processes in step
     trainer.env.close()
     return rate
 

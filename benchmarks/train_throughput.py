@@ -48,7 +48,7 @@ def trainer_rate(trainer: UniMaxTrainer, iterations: int) -> tuple[float, dict[s
             if key.startswith("time/") and key not in ("time/collect_s", "time/update_s"):
                 shares[key[5:-2]] = shares.get(key[5:-2], 0.0) + value
     total = time.perf_counter() - t0
-    samples = iterations * trainer.cfg.horizon * trainer.env.num_envs
+    samples = iterations * trainer.samples_per_iteration
     return samples / total, {k: v / total for k, v in shares.items()}
 
 

@@ -165,6 +165,11 @@ class UniMaxTrainer:
         self.source_stats: dict[str, float] = {}  # what the skill source logged of the last rollout's rewards
         self.episode_steps = torch.zeros(n, dtype=torch.long)
 
+    @property
+    def samples_per_iteration(self) -> int:
+        """The run's transitions per iteration, over every process (what ``samples`` and ``total_samples`` count)."""
+        return self.cfg.horizon * self.env.num_envs * self.world
+
     # ------------------------------------------------------------------ rollout
     def _policy_input(self, obs: Tensor, times: Tensor, clips: Tensor, use_center: Tensor, update: bool) -> Tensor:
         """Normalized, progress-embedded policy input; ``update`` adds ``obs`` to the normalizer's statistics."""
@@ -215,7 +220,7 @@ class UniMaxTrainer:
                 self.z = self.z.clone()
                 self.use_center = self.use_center.clone()
                 self.z[ids], self.use_center[ids] = new_z, new_center
-        self.samples += self.cfg.horizon * env.num_envs * self.world  # the run's samples, over every process
+        self.samples += self.samples_per_iteration
 
     @torch.no_grad()
     def compute_rewards(self) -> Tensor:
@@ -342,7 +347,7 @@ class UniMaxTrainer:
         disc_stats = self.update_discriminator()
         t_end = time.perf_counter()
         self.iteration += 1
-        steps = self.cfg.horizon * self.env.num_envs * self.world
+        steps = self.samples_per_iteration
         return {
             "style_reward": float(rewards.mean()),
             "sim_failures": float(self.sim_failures),
