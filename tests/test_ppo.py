@@ -283,6 +283,16 @@ def test_ppo_update_is_deterministic_given_seeds():
     assert last2 == last and torch.equal(params, params2)
 
 
+def test_the_late_learning_rate_replaces_the_schedule_from_its_sample_count():
+    ac = ActorCritic(2, 2, latent_dim=2, actor_hidden=(8,), critic_hidden=(8,))
+    ppo = PPO(ac, PPOConfig(learning_rate=2e-4, lr_schedule="linear", late_learning_rate=5e-5, late_after_samples=1000))
+    assert ppo.set_progress(0.5, samples=999) == pytest.approx(1e-4)
+    assert ppo.set_progress(0.5, samples=1000) == pytest.approx(5e-5)
+    assert ppo.optimizer.param_groups[0]["lr"] == pytest.approx(5e-5)
+    with pytest.raises(ValueError, match="late_learning_rate"):
+        PPOConfig(late_learning_rate=0.0)
+
+
 def test_update_reports_stats_and_ppo_state_round_trips():
     torch.manual_seed(0)
     ac = ActorCritic(2, 2, latent_dim=2, actor_hidden=(8,), critic_hidden=(8,))

@@ -226,6 +226,14 @@ def test_a_budget_that_is_not_whole_rollouts_ends_cleanly(builtin_encoder, tmp_p
     assert load_checkpoint(tmp_path / "checkpoint.pt")["samples"] == 128
 
 
+def test_the_late_learning_rate_takes_over_at_its_sample_count(builtin_encoder, tmp_path):
+    """64 samples per iteration: the rate is set after each rollout, so iterations at 64 and
+    128 samples use 1e-3 and the one at 192 (>= late_after_samples) uses 1e-5."""
+    cfg = _config(builtin_encoder, tmp_path, "total_samples=192", "ppo.learning_rate=0.001", "ppo.late_learning_rate=0.00001", "ppo.late_after_samples=150")
+    UniMaxTrainer(cfg, quiet=True).train()
+    assert _scalar_column(tmp_path, "ppo/learning_rate") == pytest.approx([1e-3, 1e-3, 1e-5])
+
+
 # ---------------------------------------------------------------- the run folder (unimax.learning.run_folder)
 
 

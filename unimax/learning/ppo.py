@@ -291,6 +291,10 @@ class PPOConfig:
 
     learning_rate: float = 3e-4  # Adam learning rate of the policy and value function
     lr_schedule: LRSchedule = "constant"  # constant, or linear decay to 0 over total_samples
+    # a lower rate once the policy stands, replacing the schedule from late_after_samples on
+    # (PPO runs hot late in a run: docs/EXPERIMENTS.md, "PPO's learning rate late in the run")
+    late_learning_rate: float | None = None
+    late_after_samples: int = 0  # transitions (every process's) after which late_learning_rate applies
     gamma: float = 0.99  # discount factor
     lam: float = 0.95  # GAE lambda
     num_epochs: int = 10  # passes over each rollout per iteration
@@ -305,6 +309,12 @@ class PPOConfig:
     normalize_advantages: bool = True  # zero-mean, unit-std advantages per mini-batch
     adam_eps: float = 1e-5  # Adam epsilon
     target_kl: float | None = None  # stop the mini-epochs early above this KL
+
+    def __post_init__(self) -> None:
+        if self.late_learning_rate is not None and not self.late_learning_rate > 0:
+            raise ValueError(f"ppo.late_learning_rate must be positive (or null for none), got {self.late_learning_rate}")
+        if self.late_after_samples < 0:
+            raise ValueError(f"ppo.late_after_samples must be >= 0, got {self.late_after_samples}")
 
 
 class LatentModel(Protocol):
@@ -331,9 +341,13 @@ class PPO:
         self.optimizer = torch.optim.Adam(params, lr=config.learning_rate, eps=config.adam_eps)
         self.num_updates = 0
 
-    def set_progress(self, progress: float) -> float:
-        """Set the learning rate for ``progress`` ∈ [0, 1] of training; returns it."""
-        lr = learning_rate_at(self.config.lr_schedule, self.config.learning_rate, progress)
+    def set_progress(self, progress: float, samples: int = 0) -> float:
+        """Set the learning rate for ``progress`` ∈ [0, 1] of training, ``samples`` transitions
+        into it (``late_learning_rate`` from ``late_after_samples`` on); returns it."""
+        cfg = self.config
+        lr = learning_rate_at(cfg.lr_schedule, cfg.learning_rate, progress)
+        if cfg.late_learning_rate is not None and samples >= cfg.late_after_samples:
+            lr = cfg.late_learning_rate
         for group in self.optimizer.param_groups:
             group["lr"] = lr
         return lr

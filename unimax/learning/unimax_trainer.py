@@ -338,7 +338,7 @@ class UniMaxTrainer:
         self.buffer.compute_returns(last_values, self.cfg.ppo.gamma, self.cfg.ppo.lam)
         # the last iteration may end past total_samples (whole rollouts): the schedule stops at 1
         progress = min(1.0, self.samples / self.cfg.total_samples)
-        self.ppo.set_progress(progress)
+        self.ppo.set_progress(progress, self.samples)
         self.source.set_progress(self.cfg.ppo.lr_schedule, progress)
         t_rewards = time.perf_counter()
         latent_model = self.source.latent_model(self.generator, self.policy)  # CALM's and C·ASE's encoders train with the policy

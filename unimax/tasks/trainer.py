@@ -167,7 +167,7 @@ class TaskTrainer:
         with torch.no_grad():
             last_values = self.policy.value(self.policy.preprocess(self.obs, update=False))
         self.buffer.compute_returns(last_values, self.cfg.ppo.gamma, self.cfg.ppo.lam)
-        self.ppo.set_progress(min(1.0, self.samples / self.cfg.total_samples))
+        self.ppo.set_progress(min(1.0, self.samples / self.cfg.total_samples), self.samples)
         ppo_stats = self.ppo.update(self.buffer, generator=self.generator)
         t_end = time.perf_counter()
         self.iteration += 1
