@@ -33,6 +33,8 @@ env:
   compile_observations: true
 ppo:
   learning_rate: 0.0002
+  late_learning_rate: 0.00005   # as cpu-ss12: from 25M samples on
+  late_after_samples: 25_000_000
   num_epochs: 2
   num_mini_batches: 16   # 2048 transitions each, as cpu-ss12's
   clip: 0.2
