@@ -60,6 +60,16 @@ def test_latents_are_redrawn_on_the_schedule_and_at_resets(tmp_path):
     assert torch.equal(changed, latents_changed)  # z changes exactly when the window does
 
 
+def test_the_encoder_follows_the_policys_rate_late_rate_included(tmp_path):
+    """CALM trains E at its own rate scaled as the policy's: ×1 at 64 samples, ×0.25 from 100 on."""
+    cfg = _config(tmp_path, "ppo.learning_rate=0.001", "calm.learning_rate=0.0004", "ppo.late_learning_rate=0.00025", "ppo.late_after_samples=100")
+    trainer = UniMaxTrainer(cfg, quiet=True)
+    trainer.iterate()
+    assert trainer.source.optimizer.param_groups[0]["lr"] == pytest.approx(4e-4)
+    trainer.iterate()
+    assert trainer.source.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)
+
+
 def test_resume_is_exact(tmp_path):
     """Four iterations straight == two, checkpoint, a fresh process state, two more (policy, D and E).
 

@@ -311,6 +311,8 @@ class PPOConfig:
     target_kl: float | None = None  # stop the mini-epochs early above this KL
 
     def __post_init__(self) -> None:
+        if not self.learning_rate > 0:  # CALM's and C·ASE's encoders follow rate / learning_rate
+            raise ValueError(f"ppo.learning_rate must be positive, got {self.learning_rate}")
         if self.late_learning_rate is not None and not self.late_learning_rate > 0:
             raise ValueError(f"ppo.late_learning_rate must be positive (or null for none), got {self.late_learning_rate}")
         if self.late_after_samples < 0:

@@ -31,7 +31,7 @@ from unimax.learning.case import (
     CaseConfig, CaseEncoder, FocalSkillSampler, diversity_loss, encoder_loss, mutual_information_reward, skill_condition, split_condition,
 )
 from unimax.learning.networks import ActorCritic, PolicyEvaluation
-from unimax.learning.ppo import LatentModel, LRSchedule, MiniBatch, RolloutBuffer, learning_rate_at
+from unimax.learning.ppo import LatentModel, MiniBatch, RolloutBuffer
 from unimax.learning.skills import DemoSampler, SkillSampler
 from unimax.learning.vmf import sample_uniform_sphere
 
@@ -81,8 +81,8 @@ class SkillSource:
         """This iteration's :class:`~unimax.learning.ppo.LatentModel`, or None."""
         return None
 
-    def set_progress(self, schedule: LRSchedule, progress: float) -> None:
-        pass
+    def follow_policy_rate(self, factor: float) -> None:
+        """Scale this source's own learning rates by ``factor``: the policy's current rate over its base rate."""
 
     def modules(self) -> list[nn.Module]:
         return []
@@ -99,7 +99,7 @@ class SkillSource:
 
 class TrainedEncoderSource(SkillSource):
     """A method whose encoder trains beside the policy with its own Adam (the PPO learning-rate
-    schedule applied to it) and whose latents are redrawn on a timer (CALM, C·ASE). Its checkpoint
+    schedule, late rate included, applied to it) and whose latents are redrawn on a timer (CALM, C·ASE). Its checkpoint
     section, named after the method, holds the encoder, the optimizer and the timers, plus
     :meth:`_own_state`."""
 
@@ -109,9 +109,9 @@ class TrainedEncoderSource(SkillSource):
     optimizer: torch.optim.Optimizer
     schedule: LatentSchedule
 
-    def set_progress(self, schedule: LRSchedule, progress: float) -> None:
+    def follow_policy_rate(self, factor: float) -> None:
         for group in self.optimizer.param_groups:
-            group["lr"] = learning_rate_at(schedule, self.cfg.learning_rate, progress)
+            group["lr"] = self.cfg.learning_rate * factor
 
     def modules(self) -> list[nn.Module]:
         return [self.encoder]

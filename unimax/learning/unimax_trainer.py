@@ -338,8 +338,8 @@ class UniMaxTrainer:
         self.buffer.compute_returns(last_values, self.cfg.ppo.gamma, self.cfg.ppo.lam)
         # the last iteration may end past total_samples (whole rollouts): the schedule stops at 1
         progress = min(1.0, self.samples / self.cfg.total_samples)
-        self.ppo.set_progress(progress, self.samples)
-        self.source.set_progress(self.cfg.ppo.lr_schedule, progress)
+        policy_lr = self.ppo.set_progress(progress, self.samples)
+        self.source.follow_policy_rate(policy_lr / self.cfg.ppo.learning_rate)
         t_rewards = time.perf_counter()
         latent_model = self.source.latent_model(self.generator, self.policy)  # CALM's and C·ASE's encoders train with the policy
         ppo_stats = self.ppo.update(self.buffer, generator=self.generator, latent_model=latent_model)
