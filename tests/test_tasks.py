@@ -284,6 +284,9 @@ def test_success_after_a_rollouts_first_failure_does_not_count_and_is_binned_by_
     assert m["by_distance"]["2.5-5 m"] == {"segments": 1, "success_rate": 0.0}
     assert m["by_distance"][">= 10 m"] == {"segments": 1, "success_rate": 1.0}
     assert m["by_distance"]["0-2.5 m"]["segments"] == 0
+    # closest approach: rollout 0 over its steps before the failure (2 m), rollout 1 over all (0.2 m)
+    m = success_metrics(success, torch.ones(2, 4, dtype=torch.long), 1.0, 1, distance, counted=~first_failure_onwards(failed))
+    assert m["distance_start_mean_m"] == pytest.approx(7.5) and m["distance_closest_mean_m"] == pytest.approx(1.1)
 
 
 def test_style_adherence_is_the_share_of_windows_labelled_as_the_style(warrior):

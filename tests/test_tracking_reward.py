@@ -195,3 +195,48 @@ def test_trainer_pays_the_windowed_travel_reward(builtin_encoder, tmp_path):  # 
     expected = TravelWindow(n, 0.5, trainer.env.dt)(sim.reshape(t, n, 3), ref.reshape(t, n, 3), paid, trainer.buffer.dones > 0.5, 1.0)
     torch.testing.assert_close(trainer.buffer.rewards, style + 0.7 * expected)
     assert bool(paid.any()) and 0.0 < trainer.source_stats["travel_reward"] <= 1.0
+
+
+def test_mean_travel_of_straight_clips_is_their_root_displacement_over_time(sword_shield_dir, warrior, tmp_path):
+    """Against the raw root translation: a clip that does not turn travels, in its heading frame, at its net
+    displacement over its duration (the mean of the discriminator frames' velocities, every control step)."""
+    import numpy as np
+
+    names = ["RunForward", "RunLeft", "RunRight", "WalkForward01"]
+    manifest = tmp_path / "straight.yaml"
+    manifest.write_text("motions:\n" + "".join(f"- file: {sword_shield_dir / f'RL_Avatar_{n}_Motion.npy'}\n" for n in names))
+    lib = MotionLib.from_path(manifest, warrior)
+    mean = TrackingReward(lib, warrior).mean_travel(1.0 / 30.0)
+    assert mean.shape == (4, 3)
+    for i, clip in enumerate(lib.clips):
+        root = np.asarray(clip.root_translation)
+        net_speed = float(np.linalg.norm(root[-1, :2] - root[0, :2])) / float(lib.durations[i])
+        assert net_speed > 0.5, clip.name  # they do travel
+        assert float(mean[i, :2].norm()) == pytest.approx(net_speed, rel=0.05), clip.name
+        assert abs(float(mean[i, 2])) < 0.05, clip.name  # and do not turn
+
+
+def test_travel_vmf_pays_the_vmf_environments_against_their_clips_mean_travel(builtin_encoder, tmp_path):  # noqa: F811
+    """disc.travel_vmf: center-conditioned steps as before (the clip's frame, inside the clip), and every
+    vMF-conditioned step too, against its clip's mean travel."""
+    extra = ("disc.travel_weight=0.7", "disc.travel_window=0.5", "disc.travel_vmf=true")
+    trainer = UniMaxTrainer(_config(builtin_encoder, tmp_path, *extra), quiet=True)
+    torch.testing.assert_close(trainer.clip_travel, trainer.tracking.mean_travel(trainer.env.dt))
+    trainer.collect()
+    style = trainer.compute_rewards()
+    x, t, n = trainer.buffer.extras, trainer.buffer.num_steps, trainer.buffer.num_envs
+    clips, times, on_center = torch.stack(trainer._step_clips).flatten(), x["motion_time"].flatten().double(), x["on_center"].flatten() > 0.5
+    sim, ref = trainer.tracking.travel_velocities(x["frame"].flatten(0, 1), clips, times)
+    ref = torch.where(on_center[:, None], ref, trainer.clip_travel[clips])
+    paid = (trainer.tracking.paid(clips, times, on_center) | ~on_center).reshape(t, n)
+    assert bool((~on_center).any()) and bool(paid.reshape(-1)[~on_center].all())
+    expected = TravelWindow(n, 0.5, trainer.env.dt)(sim.reshape(t, n, 3), ref.reshape(t, n, 3), paid, trainer.buffer.dones > 0.5, 1.0)
+    torch.testing.assert_close(trainer.buffer.rewards, style + 0.7 * expected)
+
+
+def test_travel_vmf_needs_a_windowed_travel_term(tmp_path):
+    from unimax.config import ConfigError, load_config
+    from unimax.learning.unimax_config import UniMaxConfig
+
+    with pytest.raises(ConfigError, match="disc.travel_vmf"):
+        load_config(UniMaxConfig, "cpu-ss12", ["disc.travel_vmf=true", "disc.travel_weight=1.0", f"out={tmp_path}"])

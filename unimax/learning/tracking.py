@@ -22,7 +22,9 @@ wrong while every pose matches (running on the spot, drifting round while it sta
 
 Both are paid only while t is inside the clip (after its end the progress encoding is void and the
 policy is no longer told where it should be) and never for vMF-conditioned environments, which
-keep the style reward alone. docs/EXPERIMENTS.md says why it exists: at CPU budgets the style
+keep the style reward alone; the one exception is ``disc.travel_vmf``, which pays those the windowed
+travel term against their clip's mean travel (:meth:`TrackingReward.mean_travel`), since the
+embeddings a high-level policy holds are the ones without a motion time. docs/EXPERIMENTS.md says why it exists: at CPU budgets the style
 reward alone teaches neither balance nor obedience to z fast enough.
 """
 
@@ -87,19 +89,30 @@ class TrackingReward:
 
     def travel_velocities(self, frames: Tensor, clips: Tensor, times: Tensor) -> tuple[Tensor, Tensor]:
         """(N, 3) each: the root's heading-frame ground velocity (x, y) and yaw rate, of the frames and of the clip at each time."""
-        parts = discriminator_frame_layout(self.character)
         ref = self.reference(clips.long(), times)
-        vel, ang = parts["root_vel"].start, parts["root_ang_vel"].start
+        return travel_components(self.character, frames), travel_components(self.character, ref)
 
-        def pick(x: Tensor) -> Tensor:
-            return torch.cat([x[:, vel:vel + 2], x[:, ang + 2:ang + 3]], dim=-1)
-
-        return pick(frames), pick(ref)
+    def mean_travel(self, dt: float) -> Tensor:
+        """(clips, 3) each clip's mean heading-frame ground velocity and yaw rate, over its frames every ``dt``
+        seconds: what a vMF-conditioned environment, which has no motion time, should travel like."""
+        rows = []
+        for clip in range(self.lib.num_clips):
+            times = torch.arange(0.0, float(self.lib.durations[clip]) + 1e-9, dt, dtype=torch.float64)
+            ref = self.reference(torch.full(times.shape, clip, dtype=torch.long), times)
+            rows.append(travel_components(self.character, ref).mean(dim=0))
+        return torch.stack(rows)
 
     def travel(self, frames: Tensor, clips: Tensor, times: Tensor, on_center: Tensor, scale: float) -> Tensor:
         """(N,) r_travel in [0, 1] where paid (0 elsewhere), frame by frame."""
         sim, ref = self.travel_velocities(frames, clips, times)
         return torch.where(self.paid(clips, times, on_center), travel_reward(sim, ref, scale), torch.zeros(len(sim)))
+
+
+def travel_components(character: Character, frames: Tensor) -> Tensor:
+    """(N, 3) the heading-frame ground velocity (x, y) and the yaw rate of discriminator frames (N, D)."""
+    parts = discriminator_frame_layout(character)
+    vel, ang = parts["root_vel"].start, parts["root_ang_vel"].start
+    return torch.cat([frames[:, vel:vel + 2], frames[:, ang + 2:ang + 3]], dim=-1)
 
 
 def travel_reward(sim: Tensor, ref: Tensor, scale: float) -> Tensor:

@@ -90,6 +90,10 @@ class DiscriminatorTrainConfig:
     # seconds over which the velocities are averaged before they are compared (0 = frame by frame):
     # a gait out of phase with the clip's is then paid for travelling like it (unimax.learning.tracking.TravelWindow)
     travel_window: float = 0.0
+    # also pay the windowed travel term to vMF-conditioned environments, for the whole episode, against their
+    # clip's mean heading-frame velocity and yaw rate (they have no motion time; not the paper's): the
+    # embeddings a high-level task policy holds are of that kind (docs/EXPERIMENTS.md, "High-level tasks")
+    travel_vmf: bool = False
     # weight of a planted-feet term for every environment (0 = off; not the paper's): each step pays
     # foot_slip_weight · (exp(-foot_slip_scale · s) - 1) in [-weight, 0], s the mean over the feet of
     # ground contact · |horizontal foot velocity|², so a foot that slides on the ground costs and a
@@ -180,6 +184,9 @@ class UniMaxConfig:
         if self.disc.travel_weight < 0.0 or self.disc.travel_scale <= 0.0 or self.disc.travel_window < 0.0:
             raise ConfigError("disc.travel_weight and disc.travel_window must be >= 0 and disc.travel_scale > 0, got "
                               f"{self.disc.travel_weight}, {self.disc.travel_window}, {self.disc.travel_scale}")
+        if self.disc.travel_vmf and not (self.disc.travel_weight > 0.0 and self.disc.travel_window > 0.0):
+            raise ConfigError("disc.travel_vmf compares running means with the clip's mean travel: it needs disc.travel_weight > 0 and "
+                              f"disc.travel_window > 0, got {self.disc.travel_weight}, {self.disc.travel_window}")
         if self.disc.foot_slip_weight < 0.0 or self.disc.foot_slip_scale <= 0.0:
             raise ConfigError(f"disc.foot_slip_weight must be >= 0 and disc.foot_slip_scale > 0, got {self.disc.foot_slip_weight}, {self.disc.foot_slip_scale}")
         if self.disc.action_rate_weight < 0.0 or self.disc.action_rate_scale <= 0.0:

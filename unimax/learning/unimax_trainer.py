@@ -145,6 +145,7 @@ class UniMaxTrainer:
         self.tracking = TrackingReward(self.lib, character, cfg.disc.tracking_sharpness) if imitating else None
         windowed = cfg.disc.travel_weight > 0.0 and cfg.disc.travel_window > 0.0
         self.travel_window = TravelWindow(self.env.num_envs, cfg.disc.travel_window, self.env.dt) if windowed else None
+        self.clip_travel = self.tracking.mean_travel(self.env.dt) if cfg.disc.travel_vmf else None  # vMF environments' travel target
         tracking_extras = {"frame": (self.env.disc_obs_size,), "motion_time": (), "on_center": ()} if self.tracking else {}
         self.buffer = RolloutBuffer(
             cfg.horizon, n, self.env.obs_size, self.env.num_actions, e,
@@ -250,23 +251,27 @@ class UniMaxTrainer:
         frames, clips = x["frame"].flatten(0, 1), torch.stack(self._step_clips).flatten()
         times, on_center = x["motion_time"].flatten().to(torch.float64), x["on_center"].flatten() > 0.5
         paid = self.tracking.paid(clips, times, on_center)
+        travel_paid = paid | ~on_center if self.clip_travel is not None else paid  # disc.travel_vmf: the vMF environments too
         self.source_stats["tracking_paid"] = float(paid.to(torch.float32).mean())
-        terms = {"tracking_reward": (cfg.tracking_weight, lambda: self.tracking(frames, clips, times, on_center)),
-                 "travel_reward": (cfg.travel_weight, lambda: self.travel_reward(frames, clips, times, on_center, paid))}
-        for name, (weight, compute) in terms.items():
+        terms = {"tracking_reward": (cfg.tracking_weight, paid, lambda: self.tracking(frames, clips, times, on_center)),
+                 "travel_reward": (cfg.travel_weight, travel_paid, lambda: self.travel_reward(frames, clips, times, on_center, travel_paid))}
+        for name, (weight, where, compute) in terms.items():
             if weight > 0.0:
                 r = compute()
-                self.source_stats[name] = float(r[paid].mean()) if bool(paid.any()) else 0.0  # mean over paid steps
+                self.source_stats[name] = float(r[where].mean()) if bool(where.any()) else 0.0  # mean over paid steps
                 total += weight * r.reshape(buf.num_steps, buf.num_envs)
         return total
 
     def travel_reward(self, frames: Tensor, clips: Tensor, times: Tensor, on_center: Tensor, paid: Tensor) -> Tensor:
-        """(T·N,) r_travel of the rollout: frame by frame, or on running means when ``disc.travel_window`` > 0."""
+        """(T·N,) r_travel of the rollout: frame by frame, or on running means when ``disc.travel_window`` > 0;
+        with ``disc.travel_vmf`` the vMF-conditioned steps are compared with their clip's mean travel."""
         scale = self.cfg.disc.travel_scale
         if self.travel_window is None:
             return self.tracking.travel(frames, clips, times, on_center, scale)
         t, n = self.buffer.num_steps, self.buffer.num_envs
         sim, ref = self.tracking.travel_velocities(frames, clips, times)
+        if self.clip_travel is not None:
+            ref = torch.where(on_center[:, None], ref, self.clip_travel[clips.long()])
         dones = self.buffer.dones > 0.5
         return self.travel_window(sim.reshape(t, n, 3), ref.reshape(t, n, 3), paid.reshape(t, n), dones, scale).flatten()
 

@@ -100,6 +100,8 @@ def report_markdown(metrics: dict) -> str:
         st = metrics["steering"]
         lines.append(f"| heading error, mean over {st['segments']} command segments (mean velocity after {st['settle_s']:g} s) | {st['heading_error_mean_deg']:.1f}° |")
         lines.append(f"| speed error, the same segments | {st['speed_error_mean_mps']:.2f} m/s |")
+    if "distance_closest_mean_m" in metrics:
+        lines.append(f"| goal distance at the segment's start → closest before any failure (means) | {metrics['distance_start_mean_m']:.2f} m → {metrics['distance_closest_mean_m']:.2f} m |")
     for label, b in metrics.get("by_distance", {}).items():
         if b["segments"]:
             lines.append(f"| success, goal {label} away at the start | {100 * b['success_rate']:.1f}% of {b['segments']} |")

@@ -151,17 +151,25 @@ def steering_errors(task_obs: Tensor, goal_index: Tensor, root_rot: Tensor, root
     return {"segments": len(angles), "heading_error_mean_deg": mean(angles), "speed_error_mean_mps": mean(speeds), "settle_s": settle_s}
 
 
-def success_metrics(success: Tensor, goal_index: Tensor, dt: float, min_segment_steps: int, goal_distance: Tensor | None = None) -> dict[str, Any]:
+def success_metrics(
+    success: Tensor, goal_index: Tensor, dt: float, min_segment_steps: int, goal_distance: Tensor | None = None, counted: Tensor | None = None
+) -> dict[str, Any]:
     """Success rate and time to success over the goal segments of (N, T) rollouts.
 
     ``goal_distance`` (N, T), the goal's distance at each step, adds ``by_distance``: the
-    success rate of the segments by that distance at their first step, in :data:`DISTANCE_BINS_M`.
+    success rate of the segments by that distance at their first step, in :data:`DISTANCE_BINS_M`;
+    and the mean start and closest distance of the segments, which show how far a policy gets
+    where it does not succeed. ``counted`` (N, T) marks the steps before each rollout's first
+    failure: the closest approach is over those (a segment with none keeps its start distance).
     """
-    times, outcomes, starts = [], [], []
+    times, outcomes, starts, closest = [], [], [], []
     for i, a, b in goal_segments(goal_index, min_segment_steps):
         hits = torch.nonzero(success[i, a:b]).squeeze(1)
         outcomes.append(bool(hits.numel()))
         starts.append(float(goal_distance[i, a]) if goal_distance is not None else math.nan)
+        if goal_distance is not None:
+            d = goal_distance[i, a:b] if counted is None else goal_distance[i, a:b][counted[i, a:b]]
+            closest.append(float(d.min()) if d.numel() else starts[-1])
         if hits.numel():
             times.append((int(hits[0]) + 1) * dt)
     ts = torch.tensor(times, dtype=torch.float64)
@@ -172,6 +180,8 @@ def success_metrics(success: Tensor, goal_index: Tensor, dt: float, min_segment_
         "time_to_success_median_s": float(ts.median()) if times else float("nan"),
     }
     if goal_distance is not None:
+        metrics["distance_start_mean_m"] = sum(starts) / len(starts) if starts else float("nan")
+        metrics["distance_closest_mean_m"] = sum(closest) / len(closest) if closest else float("nan")
         metrics["by_distance"] = {}
         for lo, hi in zip(DISTANCE_BINS_M[:-1], DISTANCE_BINS_M[1:]):
             inside = [ok for ok, d in zip(outcomes, starts) if lo <= d < hi]
@@ -234,7 +244,8 @@ def evaluate_task(spec: str, cfg: TaskEvalConfig, log=print) -> tuple[dict[str, 
         "rollouts": traj.num,
         "steps": traj.steps,
         "change_steps": cfg.change_steps,
-        **success_metrics(rollouts.success, rollouts.goal_index, traj.dt, cfg.min_segment_steps, goal_distance),
+        **success_metrics(rollouts.success, rollouts.goal_index, traj.dt, cfg.min_segment_steps, goal_distance,
+                          counted=~first_failure_onwards(traj.fallen | rollouts.task_failed)),
         "fall_rate": float(traj.fallen.any(dim=1).double().mean()),
         "task_failure_rate": float(rollouts.task_failed.any(dim=1).double().mean()),
     }
