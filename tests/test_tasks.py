@@ -309,7 +309,7 @@ def test_style_adherence_is_the_share_of_windows_labelled_as_the_style(warrior):
         def predict(self, windows):  # rollout 0 looks like clip 1, rollout 1 like clip 0
             return (1 - windows[:, 0, 0]).long()
 
-    ro = TaskRollouts(traj, torch.zeros(n, t, dtype=torch.bool), torch.ones(n, t, dtype=torch.long), torch.zeros(n, t, 2), [], None, None, warrior, torch.zeros(n, t, dtype=torch.bool))
+    ro = TaskRollouts(traj, torch.zeros(n, t, dtype=torch.bool), torch.ones(n, t, dtype=torch.long), torch.zeros(n, t, 2), [], None, None, warrior, torch.zeros(n, t, dtype=torch.bool), torch.zeros(n, t, dtype=torch.bool))
     m = style_metrics(ro, Artifact(), window_stride=2, style_id=1, clip_names=["a", "b"])
     # rollout 0: windows at 0, 2, 4, 6, 8 (5, all upright); rollout 1: windows at 0 and 2 end before step 6
     assert m["windows"] == 7 and m["style_share"] == pytest.approx(5 / 7) and m["skill_usage"] == pytest.approx({"a": 2 / 7, "b": 5 / 7})

@@ -58,6 +58,7 @@ class TaskRollouts:
     controller: FrozenController
     character: Character
     task_failed: Tensor  # (N, T) bool: the task's own failure at the step (strike: a forbidden body touched)
+    failed_onwards: Tensor  # (N, T) bool: from the rollout's first fall or task failure on; success and distances stop counting there
 
 
 def train_config_of(state: dict[str, Any], source: str = "checkpoint") -> TaskTrainConfig:
@@ -102,11 +103,17 @@ def task_rollouts(state: dict[str, Any], cfg: TaskEvalConfig, source: str = "che
     env.task_env.close()
     stacked = {k: torch.stack(v[: cfg.steps], dim=1) for k, v in record.items()}
     trajectory = Trajectory({f: stacked[f] for f in ALL_FIELDS}, torch.full((cfg.num_envs,), -1), task_env.dt, fallen=stacked["fallen"])
-    success = stacked["success"] & ~first_failure_onwards(stacked["fallen"] | stacked["task_failed"])
-    return TaskRollouts(trajectory, success, stacked["goal_index"], stacked["task_obs"], markers[: cfg.steps], train, controller, character, stacked["task_failed"])
+    failed_onwards = first_failure_onwards(stacked["fallen"] | stacked["task_failed"])
+    return TaskRollouts(trajectory, stacked["success"] & ~failed_onwards, stacked["goal_index"], stacked["task_obs"], markers[: cfg.steps],
+                        train, controller, character, stacked["task_failed"], failed_onwards)
 
 
 DISTANCE_BINS_M = (0.0, 2.5, 5.0, 7.5, 10.0, math.inf)  # goal distance at a segment's start, for tasks with Task.goal_in_obs
+
+
+def mean_or_nan(xs: list[float]) -> float:
+    """The mean of ``xs``; NaN (not an error) when a rollout set has no segment of the kind measured."""
+    return sum(xs) / len(xs) if xs else math.nan
 
 
 def first_failure_onwards(failed: Tensor) -> Tensor:
@@ -145,10 +152,7 @@ def steering_errors(task_obs: Tensor, goal_index: Tensor, root_rot: Tensor, root
         angle = torch.atan2(want[0] * v[1] - want[1] * v[0], (want * v).sum())
         angles.append(abs(math.degrees(float(angle))))
         speeds.append(abs(float(v.norm()) - float(task_obs[i, a, 2])))
-    def mean(xs: list[float]) -> float:
-        return sum(xs) / len(xs) if xs else math.nan
-
-    return {"segments": len(angles), "heading_error_mean_deg": mean(angles), "speed_error_mean_mps": mean(speeds), "settle_s": settle_s}
+    return {"segments": len(angles), "heading_error_mean_deg": mean_or_nan(angles), "speed_error_mean_mps": mean_or_nan(speeds), "settle_s": settle_s}
 
 
 def success_metrics(
@@ -175,18 +179,18 @@ def success_metrics(
     ts = torch.tensor(times, dtype=torch.float64)
     metrics: dict[str, Any] = {
         "segments": len(outcomes),
-        "success_rate": sum(outcomes) / len(outcomes) if outcomes else float("nan"),
+        "success_rate": mean_or_nan(outcomes),
         "time_to_success_mean_s": float(ts.mean()) if times else float("nan"),
         "time_to_success_median_s": float(ts.median()) if times else float("nan"),
     }
     if goal_distance is not None:
-        metrics["distance_start_mean_m"] = sum(starts) / len(starts) if starts else float("nan")
-        metrics["distance_closest_mean_m"] = sum(closest) / len(closest) if closest else float("nan")
+        metrics["distance_start_mean_m"] = mean_or_nan(starts)
+        metrics["distance_closest_mean_m"] = mean_or_nan(closest)
         metrics["by_distance"] = {}
         for lo, hi in zip(DISTANCE_BINS_M[:-1], DISTANCE_BINS_M[1:]):
             inside = [ok for ok, d in zip(outcomes, starts) if lo <= d < hi]
             label = f"{lo:g}-{hi:g} m" if math.isfinite(hi) else f">= {lo:g} m"
-            metrics["by_distance"][label] = {"segments": len(inside), "success_rate": sum(inside) / len(inside) if inside else float("nan")}
+            metrics["by_distance"][label] = {"segments": len(inside), "success_rate": mean_or_nan(inside)}
     return metrics
 
 
@@ -245,7 +249,7 @@ def evaluate_task(spec: str, cfg: TaskEvalConfig, log=print) -> tuple[dict[str, 
         "steps": traj.steps,
         "change_steps": cfg.change_steps,
         **success_metrics(rollouts.success, rollouts.goal_index, traj.dt, cfg.min_segment_steps, goal_distance,
-                          counted=~first_failure_onwards(traj.fallen | rollouts.task_failed)),
+                          counted=~rollouts.failed_onwards),
         "fall_rate": float(traj.fallen.any(dim=1).double().mean()),
         "task_failure_rate": float(rollouts.task_failed.any(dim=1).double().mean()),
     }
