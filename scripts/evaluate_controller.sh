@@ -6,7 +6,8 @@
 #   survival         deterministic (and sampled) actions from each clip's first frame, 10 s
 #   completeness     the combo clips, u alone with progress-synchronized states (strict and literal rule)
 #   coverage         512 sphere embeddings x 600 steps against the dataset's frames
-#   locomotion       u_i from each clip's first frame: root travel speed, direction and turn, foot skating, action rate, against the clip's (not a paper protocol)
+#   locomotion       u_i from each clip's first frame: root travel speed, direction and turn, foot skating, action rate, against the clip's;
+#                    each center held from standing (what a high-level policy composes) (not a paper protocol)
 # Each protocol writes OUT/<protocol>_<variant>/report.md and metrics.json; OUT/summary.md collects them.
 # EVAL_EXTRA adds arguments to every call (e.g. EVAL_EXTRA=--quick for a smoke run at small sizes).
 set -euo pipefail

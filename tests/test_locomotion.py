@@ -109,7 +109,10 @@ def test_falls_are_counted_not_measured(warrior):
     assert zero["rollouts_fallen"] >= 3 and len(measured) == lib.num_clips - zero["rollouts_fallen"]
     oracle = run_locomotion(reference_subject("oracle", lib), lib, _space(lib), cfg, log=QUIET).metrics
     assert oracle["rollouts_fallen"] == 0 and oracle["ground_speed_error_mean"] < 1e-6 and oracle["turn_error_mean_deg"] < 1e-6
-    assert "skipped" in oracle["sphere"]  # a replay of the clips ignores z
+    assert "skipped" in oracle["sphere"] and "skipped" in oracle["held_centers"]  # a replay of the clips ignores z
+    held = zero["held_centers"]
+    assert held["rollouts"] == lib.num_clips and held["fallen"] >= lib.num_clips // 2
+    assert sum("fallen" in e for e in held["per_clip"].values()) == held["fallen"]
     assert zero["sphere"]["fallen"] >= zero["sphere"]["rollouts"] // 2  # the zero-action character collapses from standing too
 
 
@@ -125,3 +128,9 @@ def test_sphere_travel_of_a_character_that_stands_still(warrior):
     sph = run_locomotion(stand, lib, _space(lib), cfg, log=QUIET).metrics["sphere"]
     assert sph["fallen"] == 0 and sph["rollouts"] == 8 and sph["seconds"] == pytest.approx([1.0, 2.0])
     assert sph["travel_speed_max"] < 0.05 and sph["turn_abs_mean_deg"] < 2.0, sph
+    # each center held: the stander goes nowhere under any of them; the built-in clips stay on the spot
+    # (none travels 0.3 m/s), so there is no speed ratio to average
+    held = run_locomotion(stand, lib, _space(lib), cfg, log=QUIET).metrics["held_centers"]
+    assert held["fallen"] == 0 and held["rollouts"] == lib.num_clips and held["seconds"] == pytest.approx([1.0, 2.0]), held
+    assert all(e["travel_speed"] < 0.05 for e in held["per_clip"].values())
+    assert held["moving_clips"] == 0 and "travel_speed_ratio_mean" not in held

@@ -113,6 +113,7 @@ class LocomotionConfig:
     moving_speed: float = 0.3  # m/s; clips that travel slower are not scored on direction and speed ratio
     skate_margin: float = 0.025  # m above the lowest height a foot reaches in the clip: below it, the foot counts as planted (foot skating)
     sphere_rollouts: int = 256  # unit z uniform on the sphere, held from the default pose: what any constant skill reaches (0: skip)
+    held_centers: bool = True  # each clip's z held the same way, against the clip's own travel: what a high-level policy can compose
     progress: bool = True  # progress-synchronized states, as in training
     rollouts_per_clip: int = 1  # a deterministic policy from one start makes one distinct rollout per clip
     sampled_actions: bool = False  # draw Gaussian actions instead of the mean action

@@ -34,7 +34,11 @@ least ``moving_speed``; speed ratios (rollout travel speed / clip travel speed) 
 What the whole skill space can reach (``sphere_rollouts`` > 0): unit z uniform on the sphere, held
 from the default pose without progress encoding (what a high-level policy's z̄/‖z̄‖ is), measured
 from the end of the first second (the start from standing) to ``max_seconds``: the distribution of
-travel speeds says how far any constant skill carries the character.
+travel speeds says how far any constant skill carries the character. And each center alone
+(``held_centers``): u_i held the same way, from standing and without progress, over the same
+window, against clip i's travel speed and direction. This is what a high-level policy that holds
+a skill to get somewhere is given (location, strike); a controller can perform clip i from the
+clip's first frame and still not set off in it from standing.
 """
 
 from __future__ import annotations
@@ -221,6 +225,7 @@ def run_locomotion(subject: Subject, motion_lib, space: SkillSpace, cfg: Locomot
         sphere = _sphere_travel(actor, space, cfg, dt, seed)
     else:
         sphere = {"skipped": "locomotion.sphere_rollouts = 0"}
+    held = _held_centers(actor, space, motion_lib.clip_names, per_clip, cfg, dt) if cfg.held_centers else {"skipped": "locomotion.held_centers = false"}
 
     def mean(values: list[float]) -> float:
         return sum(values) / len(values) if values else float("nan")
@@ -247,6 +252,7 @@ def run_locomotion(subject: Subject, motion_lib, space: SkillSpace, cfg: Locomot
         "rollouts_fallen": int((~measured).sum()),
         "per_clip": per_clip,
         "sphere": sphere,
+        "held_centers": held,
     }
     log(f"  locomotion: travel speed {100 * metrics['travel_speed_ratio_mean']:.0f}% of the clips' on {len(ratios)} moving clips, "
         f"direction error {metrics['direction_error_mean_deg']:.0f}°, ground-speed error {metrics['ground_speed_error_mean']:.2f} m/s, "
@@ -257,26 +263,69 @@ def run_locomotion(subject: Subject, motion_lib, space: SkillSpace, cfg: Locomot
     if "travel_speed_mean" in sph:
         log(f"  locomotion: {sph['rollouts']} sphere z from the default pose travel {sph['travel_speed_mean']:.2f} m/s on average "
             f"(90th percentile {sph['travel_speed_p90']:.2f}, fastest {sph['travel_speed_max']:.2f})")
+    if "travel_speed_ratio_mean" in held:
+        log(f"  locomotion: each center held from the default pose travels {100 * held['travel_speed_ratio_mean']:.0f}% of its clip's speed "
+            f"on {held['moving_clips']} moving clips, direction error {held['direction_error_mean_deg']:.0f}°; {held['fallen']} of {held['rollouts']} fell")
     return LocomotionResult(metrics)
+
+
+def _held_travel(actor: Subject, z: Tensor, cfg: LocomotionConfig, dt: float) -> tuple[dict[str, Tensor] | None, Tensor | None, list[float]]:
+    """Each z held from the default pose without progress: :func:`travel_summary` of the rollouts that stay up,
+    from the end of the first second (the start from standing) to ``max_seconds``; the mask of those rollouts;
+    the window in seconds. (None, None, window) for a kinematic subject, which does not follow z."""
+    n, steps = z.shape[0], max(int(round(cfg.max_seconds / dt)), 2)
+    skip = min(int(round(1.0 / dt)), steps - 1)
+    window = [skip * dt, steps * dt]
+    traj = actor.generate(z, StartSpec.default(n), steps, use_progress=torch.zeros(n, dtype=torch.bool), record=("body_pos", "root_pos", "root_rot", "root_vel"))
+    if traj.fallen is None:
+        return None, None, window
+    up = ~_down(traj).any(dim=1)
+    if not bool(up.any()):
+        return None, up, window
+    return travel_summary(traj.fields["root_pos"][up, skip - 1:], traj.fields["root_rot"][up, skip - 1:], dt), up, window
+
+
+def _held_centers(actor: Subject, space: SkillSpace, clip_names: list[str], per_clip: dict[str, dict], cfg: LocomotionConfig, dt: float) -> dict:
+    """Each clip's z (its center) held from standing, against the clip's travel from its first frame (``per_clip``'s reference)."""
+    n = len(clip_names)
+    s, up, window = _held_travel(actor, space.clip_embeddings(torch.arange(n), torch.Generator().manual_seed(0)), cfg, dt)
+    if up is None:
+        return {"skipped": "a kinematic subject does not follow z"}
+    out: dict = {"rollouts": n, "fallen": int((~up).sum()), "seconds": window, "per_clip": {}}
+    ratios, dir_err = [], []
+    measured = iter(range(int(up.sum())))
+    for i, name in enumerate(clip_names):
+        if not bool(up[i]):
+            out["per_clip"][name] = {"fallen": True}
+            continue
+        k, ref = next(measured), per_clip[name]["reference"]
+        entry = {key: float(v[k]) for key, v in s.items()}
+        if ref["travel_speed"] >= cfg.moving_speed:
+            entry["travel_speed_ratio"] = entry["travel_speed"] / ref["travel_speed"]
+            entry["direction_error_deg"] = abs(float(wrap_degrees(torch.tensor(entry["direction_deg"] - ref["direction_deg"]))))
+            ratios.append(entry["travel_speed_ratio"])
+            dir_err.append(entry["direction_error_deg"])
+        out["per_clip"][name] = entry
+    out["moving_clips"] = len(ratios)
+    if ratios:
+        out["travel_speed_ratio_mean"] = sum(ratios) / len(ratios)
+        out["direction_error_mean_deg"] = sum(dir_err) / len(dir_err)
+    return out
 
 
 def _sphere_travel(actor: Subject, space: SkillSpace, cfg: LocomotionConfig, dt: float, seed: int) -> dict:
     """Travel of unit z uniform on the sphere, held from the default pose without progress, after the first second."""
-    n, steps = cfg.sphere_rollouts, max(int(round(cfg.max_seconds / dt)), 2)
-    skip = min(int(round(1.0 / dt)), steps - 1)
-    z = sphere_embeddings(n, space.dim, torch.Generator().manual_seed(seed + 1))
-    traj = actor.generate(z, StartSpec.default(n), steps, use_progress=torch.zeros(n, dtype=torch.bool), record=("body_pos", "root_pos", "root_rot", "root_vel"))
-    if traj.fallen is None:
+    n = cfg.sphere_rollouts
+    s, up, window = _held_travel(actor, sphere_embeddings(n, space.dim, torch.Generator().manual_seed(seed + 1)), cfg, dt)
+    if up is None:
         return {"skipped": "a kinematic subject does not follow z"}
-    up = ~_down(traj).any(dim=1)
-    if not bool(up.any()):
-        return {"rollouts": n, "fallen": n, "seconds": [skip * dt, steps * dt]}
-    s = travel_summary(traj.fields["root_pos"][up, skip - 1:], traj.fields["root_rot"][up, skip - 1:], dt)
+    if s is None:
+        return {"rollouts": n, "fallen": n, "seconds": window}
     v = s["travel_speed"]
     return {
         "rollouts": n,
         "fallen": int((~up).sum()),
-        "seconds": [skip * dt, steps * dt],
+        "seconds": window,
         "travel_speed_mean": float(v.mean()),
         "travel_speed_p90": float(v.quantile(0.9)),
         "travel_speed_max": float(v.max()),

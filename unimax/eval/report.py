@@ -194,6 +194,7 @@ def summary_rows(metrics: dict) -> tuple[list[str], list[list[str]]]:
         row("locomotion: travel speed / the clip's, moving clips", [_pct(get(n, "locomotion", "travel_speed_ratio_mean")) for n in names], "not reported")
         row("locomotion: travel direction error (degrees)", [_deg(get(n, "locomotion", "direction_error_mean_deg")) for n in names], "not reported")
         row("locomotion: ground-speed error (m/s)", [_fmt(get(n, "locomotion", "ground_speed_error_mean")) for n in names], "not reported")
+        row("locomotion: each center held from standing, travel speed / the clip's", [_pct(get(n, "locomotion", "held_centers", "travel_speed_ratio_mean")) for n in names], "not reported")
         row("locomotion: foot skating (m/s; the clips' in the report)", [_fmt(get(n, "locomotion", "foot_skate_mean")) for n in names], "not reported")
         row("locomotion: action rate, mean squared change per step (the clips' in the report)", [_fmt(get(n, "locomotion", "action_rate_mean"), 4) for n in names], "not reported")
     u = metrics.get("uniformity")
@@ -248,6 +249,25 @@ def _locomotion_lines(loco: dict) -> list[str]:
             lines.append(f"| {clip} | {r['ground_speed']:.2f} / {p['ground_speed']:.2f} | {r['travel_speed']:.2f} / {p['travel_speed']:.2f} | "
                          f"{r['direction_deg']:+.0f}° / {p['direction_deg']:+.0f}° | {r['turn_deg']:+.0f}° / {p['turn_deg']:+.0f}° | {_fmt(r['foot_skate'])} / {_fmt(p['foot_skate'])} | "
                          f"{_fmt(r.get('action_rate'), 4)} / {_fmt(p.get('action_rate'), 4)} | {_pct(r.get('action_hf_share'))} / {_pct(p.get('action_hf_share'))} |")
+    return lines + _held_center_lines(loco)
+
+
+def _held_center_lines(loco: dict) -> list[str]:
+    """Each center held from the default pose (what a high-level policy can compose), clip by clip."""
+    held = loco.get("held_centers", {})
+    if "per_clip" not in held:
+        return []
+    a, b = held["seconds"]
+    lines = ["", f"Each clip's z held from the default pose without progress, seconds {a:.0f}–{b:.0f} (the clips: from their first frame, as above): "
+                 f"travel speed **{_pct(held.get('travel_speed_ratio_mean'))}** of the clip's on {held['moving_clips']} moving clips, "
+                 f"direction error {_deg(held.get('direction_error_mean_deg'))}; {held['fallen']} of {held['rollouts']} fell", "",
+             "| clip | travel speed clip / held (m/s) | direction clip / held | turn held |", "|---|---|---|---|"]
+    for clip, e in held["per_clip"].items():
+        r = loco["per_clip"][clip]["reference"]
+        if e.get("fallen"):
+            lines.append(f"| {clip} | {r['travel_speed']:.2f} / fell | {r['direction_deg']:+.0f}° / - | - |")
+        else:
+            lines.append(f"| {clip} | {r['travel_speed']:.2f} / {e['travel_speed']:.2f} | {r['direction_deg']:+.0f}° / {e['direction_deg']:+.0f}° | {e['turn_deg']:+.0f}° |")
     return lines
 
 
