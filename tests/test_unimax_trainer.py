@@ -407,3 +407,35 @@ def test_judge_z_reads_a_run_and_writes_its_matrices(builtin_encoder, tmp_path):
     assert f"of {k} clips" in format_reading(reading)
     png = write_reading(reading, tmp_path / "z")
     assert png.stat().st_size > 0 and len((tmp_path / "z" / "z_reading.csv").read_text().splitlines()) == 1 + 2 * k * k
+
+
+def test_separability_finds_a_shift_and_a_spread_and_nothing_where_there_is_none():
+    from unimax.learning.feature_reading import separability
+
+    g = torch.Generator().manual_seed(0)
+    a = torch.randn(4000, 3, generator=g)
+    shifted, spread, same = a + torch.tensor([2.0, 0.0, 0.0]), 5.0 * torch.randn(4000, 3, generator=g), torch.randn(4000, 3, generator=g)
+    # N(0,1) vs N(2,1) in one coordinate: the Bayes accuracy is Phi(1) = 0.841
+    assert separability(a, shifted, g) == pytest.approx(0.841, abs=0.025)
+    # N(0,1) vs N(0,25) in 3-D: the squares tell them apart (the Bayes rule, a sphere of radius 3.2, is right
+    # ~96% of the time); a linear rule only finds the wide class's one-sided tail
+    assert separability(a, spread, g) > 0.93 and separability(a, spread, g, squares=False) < 0.7
+    assert abs(separability(a, same, g) - 0.5) < 0.04
+
+
+def test_judge_features_reads_every_part_of_a_runs_frames(builtin_encoder, tmp_path):
+    from unimax.envs.observations import discriminator_frame_layout
+    from unimax.learning.feature_reading import format_features, read_features, write_features
+
+    UniMaxTrainer(_config(builtin_encoder, tmp_path, "checkpoint_every=1"), quiet=True).train(max_iterations=1)
+    rows = read_features(tmp_path, num_envs=16, steps=16, data_samples=400)
+    from unimax.character import load_character
+
+    layout = discriminator_frame_layout(load_character("warrior"))
+    assert [r.part for r in rows] == [*layout, "all"]
+    frame = layout["key"].stop  # the parts fill the frame in order
+    assert rows[-1].dims % frame == 0 and all(r.dims == rows[-1].dims // frame * (layout[r.part].stop - layout[r.part].start) for r in rows[:-1])
+    assert all(0.0 <= r.accuracy <= 1.0 and r.data_norm >= 0.0 and r.policy_norm >= 0.0 for r in rows)
+    assert "held-out accuracy" in format_features(rows)
+    png = write_features(rows, tmp_path / "f")
+    assert png.stat().st_size > 0 and len((tmp_path / "f" / "features.csv").read_text().splitlines()) == 1 + len(rows)

@@ -21,6 +21,7 @@ COMMAND_MODULES: list[str] = [
     "unimax.learning.commands",
     "unimax.learning.judge",
     "unimax.learning.z_reading",
+    "unimax.learning.feature_reading",
     "unimax.learning.pack",
     "unimax.demo",
     "unimax.eval.commands",

@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 from pathlib import Path
+from typing import Any, Callable
 
 import torch
 
@@ -122,6 +123,28 @@ def write_judgement(rows: list[dict], out: str | Path, judge: str) -> Path:
     fig.savefig(out / "judge.png", dpi=120)
     plt.close(fig)
     return out / "judge.png"
+
+
+def register_rollout_reading(sub: argparse._SubParsersAction, name: str, help: str, outputs: str,
+                             read: Callable[..., Any], format_reading: Callable[[Any], str], write: Callable[[Any, str], Path]) -> None:
+    """A command that rolls out one policy of a run, reads it with the run's own D and prints (and with --out writes) the reading:
+    ``read(run, policy, num_envs=, steps=, deterministic=)``, ``format_reading(reading)``, ``write(reading, out)`` (judge-z, judge-features)."""
+    p = sub.add_parser(name, help=help)
+    p.add_argument("run", help="UniMax training run folder (its checkpoint.pt supplies the discriminator, config and policy)")
+    p.add_argument("--policy", default=None, help="another checkpoint or snapshot to roll out (default: the run's own policy)")
+    p.add_argument("--envs", type=int, default=96, help="environments of the policy's rollouts")
+    p.add_argument("--steps", type=int, default=300, help="control steps of the policy in each environment (one rollout)")
+    p.add_argument("--deterministic", action="store_true", help="mean actions instead of sampled ones (as in training)")
+    p.add_argument("--out", default=None, help=f"folder for {outputs} (default: print the table only)")
+
+    def run(args: argparse.Namespace) -> int:
+        reading = read(args.run, args.policy, num_envs=args.envs, steps=args.steps, deterministic=args.deterministic)
+        print(format_reading(reading))
+        if args.out:
+            print(f"wrote {write(reading, args.out)}")
+        return 0
+
+    p.set_defaults(func=run)
 
 
 def register(sub: argparse._SubParsersAction) -> None:

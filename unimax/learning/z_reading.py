@@ -28,6 +28,7 @@ from torch import Tensor
 
 from unimax.learning.checkpoint import read_trainer_checkpoint
 from unimax.learning.discriminator import judging, style_reward
+from unimax.learning.judge import register_rollout_reading, judging_trainer
 from unimax.motion.manifest import short_clip_name
 
 
@@ -79,8 +80,6 @@ def read_z(run: str | Path, policy: str | None = None, num_envs: int = 96, steps
 
     The policy acts for ``steps`` control steps in each of ``num_envs`` environments (one rollout, resets as in
     training), long enough that most transitions are far from the reset states."""
-    from unimax.learning.judge import judging_trainer
-
     final = read_trainer_checkpoint(str(run))
     method = final["config"].get("method", "unimax")
     if method != "unimax":  # refused before any environment is built
@@ -145,19 +144,5 @@ def write_reading(r: ZReading, out: str | Path) -> Path:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("judge-z", help="does the run's discriminator read z? rewards of every clip's transitions under every clip's center")
-    p.add_argument("run", help="UniMax training run folder (its checkpoint.pt supplies the discriminator, config and policy)")
-    p.add_argument("--policy", default=None, help="another checkpoint or snapshot to roll out (default: the run's own policy)")
-    p.add_argument("--envs", type=int, default=96, help="environments of the policy's rollouts")
-    p.add_argument("--steps", type=int, default=300, help="control steps of the policy in each environment (one rollout)")
-    p.add_argument("--deterministic", action="store_true", help="mean actions instead of sampled ones (as in training)")
-    p.add_argument("--out", default=None, help="folder for z_reading.csv and z_reading.png (default: print the tables only)")
-    p.set_defaults(func=run_judge_z)
-
-
-def run_judge_z(args: argparse.Namespace) -> int:
-    reading = read_z(args.run, args.policy, num_envs=args.envs, steps=args.steps, deterministic=args.deterministic)
-    print(format_reading(reading))
-    if args.out:
-        print(f"wrote {write_reading(reading, args.out)}")
-    return 0
+    register_rollout_reading(sub, "judge-z", "does the run's discriminator read z? rewards of every clip's transitions under every clip's center",
+                             "z_reading.csv and z_reading.png", read_z, format_reading, write_reading)
