@@ -213,3 +213,24 @@ def test_example_drives_mujoco_without_torch_and_follows_the_torch_rollout(tmp_p
     assert ours.shape == ref["body_pos"][0].shape
     early = np.abs(ours[:5] - ref["body_pos"][0, :5]).max()
     assert early < 1e-5, early  # later, float32 rounding grows in closed loop (see ref["floor"])
+
+
+@needs_onnx  # unimax.export.sidecar imports onnx
+def test_the_runtime_model_has_the_trained_joint_limits(tmp_path, warrior):
+    # what an engine-side program builds from the sidecar must be the physics the controller was trained
+    # in: unimax.sim.model.build_sim_model's limits, "soft" (the MJCF's) or "hard"
+    import shutil
+
+    from unimax.export.runtime import mujoco_model
+    from unimax.export.sidecar import physics_section
+    from unimax.sim.model import build_sim_model
+
+    shutil.copy(warrior.mjcf_path, tmp_path / "warrior.xml")
+    for limits in ("soft", "hard"):
+        sidecar = {"character": {"mjcf": "warrior.xml"}, "physics": json.loads(json.dumps(physics_section({"sim_hz": 150.0, "control_hz": 30.0, "joint_limits": limits})))}
+        got, want = mujoco_model(tmp_path, sidecar), build_sim_model(warrior, 150.0, joint_limits=limits)
+        n = warrior.model.njnt
+        np.testing.assert_allclose(got.jnt_solref, want.jnt_solref[:n])
+        np.testing.assert_allclose(got.jnt_solimp, want.jnt_solimp[:n])
+        assert got.opt.timestep == want.opt.timestep
+    assert "limit_solref" not in physics_section({"sim_hz": 150.0, "control_hz": 30.0})  # checkpoints from before the setting: soft

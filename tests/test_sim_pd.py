@@ -114,3 +114,54 @@ def test_crouched_idle_frames_holding_their_pose(sword_shield_dir, warrior):
         print(f"holding frame 0 of {name:40s} (root {z:.2f} m): stays up {t:.2f} s" + (" (all 5 s)" if t >= 5.0 else ""))
     # regression bound, not a goal: none collapses at once
     assert (up_for > 0.3).all()
+
+
+def _held_beyond_upper_limit(model, character, joint: str, seconds: float = 1.0) -> float:
+    """Degrees beyond its upper range limit at which ``joint`` comes to rest with its PD target at the action maximum (root pinned in the air)."""
+    import math
+
+    import mujoco
+    import numpy as np
+
+    offset, scale = (np.asarray(x) for x in character.pd_target_offset_scale())
+    i = character.dof_names.index(joint)
+    q0 = np.asarray(character.standing_qpos(), dtype=np.float64)
+    q0[2] += 0.5
+    d = mujoco.MjData(model)
+    d.qpos[:] = q0
+    d.ctrl[:] = q0[7:]
+    d.ctrl[i] = offset[i] + scale[i]
+    for _ in range(int(seconds / model.opt.timestep)):
+        d.qpos[:7], d.qvel[:6] = q0[:7], 0.0
+        mujoco.mj_step(model, d)
+    return math.degrees(d.qpos[7 + i] - character.dof_upper[i])
+
+
+@pytest.mark.parametrize("joint", ["left_hip_z", "right_ankle_x"])
+def test_hard_joint_limits_stop_a_saturated_servo_at_the_range(warrior, joint):
+    # MuJoCo's default (soft) limits let the hip's servo (kp 500, 200 N m) push ~7 deg through the
+    # range, as the soft constraint's impedance (0.9-0.95) only resists part of the force; the hard
+    # setting (time constant 2 timesteps, impedance 0.99-0.999) stops it at the range
+    from unimax.sim.model import build_sim_model
+
+    soft = _held_beyond_upper_limit(build_sim_model(warrior, 150.0), warrior, joint)
+    hard = _held_beyond_upper_limit(build_sim_model(warrior, 150.0, joint_limits="hard"), warrior, joint)
+    assert soft > 4.0 and abs(hard) < 0.5, (soft, hard)
+
+
+def test_the_default_pose_stands_under_hard_joint_limits(warrior):
+    sim = MujocoBatchSim(warrior, 2, threads=1, sim_hz=150.0, joint_limits="hard")
+    sim.set_state(None, **standing_state(warrior, 2))
+    z0 = sim.state().root_pos[:, 2].clone()
+    sim.set_pd_targets(torch.zeros(2, warrior.num_dofs))
+    for _ in range(int(5 * CONTROL_HZ)):
+        sim.step(5)
+    assert (sim.state().root_pos[:, 2] - z0).abs().max().item() < 0.02
+
+
+def test_joint_limits_are_refused_by_name():
+    from unimax.character import load_character
+    from unimax.sim.model import build_sim_model
+
+    with pytest.raises(ValueError, match="joint_limits"):
+        build_sim_model(load_character("warrior"), 150.0, joint_limits="rigid")

@@ -55,7 +55,7 @@ def make_env_sim(cfg: CharacterEnvConfig, character: Character, pillar: Pillar |
     """The simulator ``cfg`` describes for ``character`` (a task with a pillar, strike, adds ``pillar``)."""
     return make_sim(
         cfg.backend, character, cfg.num_envs, threads=cfg.threads, sim_hz=cfg.sim_hz, state_limit=cfg.state_limit, mjx_impl=cfg.mjx_impl,
-        mjx_match_mujoco=cfg.mjx_match_mujoco, persistent=cfg.persistent_physics, pillar=pillar,
+        mjx_match_mujoco=cfg.mjx_match_mujoco, persistent=cfg.persistent_physics, pillar=pillar, joint_limits=cfg.joint_limits,
     )
 
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from unimax.config import ConfigError
-from unimax.sim import DEFAULT_SIM_HZ, Backend
+from unimax.sim import DEFAULT_SIM_HZ, Backend, JointLimits
 
 InitMode = Literal["default", "start", "random", "hybrid"]
 
@@ -36,6 +36,10 @@ class CharacterEnvConfig:
     persistent_physics: bool = True
     sim_hz: float = DEFAULT_SIM_HZ  # physics steps per second (ASE/CALM: 120; see the class docstring)
     control_hz: float = 30.0  # policy actions per second (sim_hz must be a multiple)
+    # the hinges' range limits: "soft" as in the MJCF (MuJoCo's default softness; a saturated PD
+    # servo pushes a hip ~7° through), "hard" as stiff as the timestep allows, like Isaac Gym's
+    # (unimax.sim.model.apply_joint_limits; docs/EXPERIMENTS.md, "What tells the policy from the data")
+    joint_limits: JointLimits = "soft"
     episode_length: int = 300  # control steps; an episode is truncated after this many
     init_mode: InitMode = "hybrid"  # default pose, clip start, random clip time, or a mix
     hybrid_prob: float = 0.5  # hybrid: probability of a reference-state start
@@ -76,7 +80,7 @@ class CharacterEnvConfig:
 
 # What a controller was trained under that anything simulating it later must keep: its physics
 # (rate, blow-up limit) and the fall rule its survival is judged by. A checkpoint's config["env"].
-TRAINED_ENV_KEYS = ("sim_hz", "control_hz", "termination_height", "termination_rule", "state_limit")
+TRAINED_ENV_KEYS = ("sim_hz", "control_hz", "joint_limits", "termination_height", "termination_rule", "state_limit")
 
 
 def trained_env_settings(state: dict[str, Any], keys: tuple[str, ...] = TRAINED_ENV_KEYS) -> dict[str, Any]:

@@ -51,12 +51,17 @@ class OnnxNetwork:
 
 
 def mujoco_model(folder: str | Path, sidecar: dict[str, Any]):
-    """The character's MjModel as unimax simulates it: timestep 1/sim_hz, auto-reset off."""
+    """The character's MjModel as unimax simulates it: timestep 1/sim_hz, auto-reset off, its joint limits."""
     import mujoco
 
+    physics = sidecar["physics"]
     model = mujoco.MjModel.from_xml_path(str(Path(folder) / sidecar["character"]["mjcf"]))
-    model.opt.timestep = 1.0 / sidecar["physics"]["sim_hz"]
+    model.opt.timestep = 1.0 / physics["sim_hz"]
     model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+    if "limit_solref" in physics:  # joint_limits "hard": the same stiffness on every limited joint
+        limited = np.nonzero(model.jnt_limited)[0]
+        model.jnt_solref[limited] = physics["limit_solref"]
+        model.jnt_solimp[limited, :3] = physics["limit_solimp"]
     return model
 
 

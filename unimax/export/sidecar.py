@@ -20,6 +20,7 @@ import torch
 from unimax.export.numpy_observation import policy_observation_layout
 from unimax.export.runtime import SIDECAR_FILE, SIDECAR_FORMAT
 from unimax.learning.progress_encoding import TIME_TOLERANCE
+from unimax.sim.model import HARD_LIMIT_SOLIMP
 
 _ONNX_DTYPES = {onnx.TensorProto.FLOAT: "float32", onnx.TensorProto.DOUBLE: "float64", onnx.TensorProto.INT64: "int64", onnx.TensorProto.BOOL: "bool"}
 
@@ -56,11 +57,15 @@ def character_section(character, mjcf_file: str) -> dict[str, Any]:
 
 def physics_section(env_cfg: dict[str, Any]) -> dict[str, Any]:
     sim_hz, control_hz = float(env_cfg["sim_hz"]), float(env_cfg["control_hz"])
+    joint_limits = str(env_cfg.get("joint_limits", "soft"))
     return {
         "sim_hz": sim_hz,
         "control_hz": control_hz,
         "substeps": int(round(sim_hz / control_hz)),
-        "rule": "set the timestep to 1/sim_hz and MuJoCo's auto-reset off; per control step set ctrl = pd_target and step `substeps` times",
+        "joint_limits": joint_limits,
+        "rule": "set the timestep to 1/sim_hz and MuJoCo's auto-reset off; where limit_solref is given (joint_limits 'hard'), set every "
+                "limited joint's solref and solimp[:3] to limit_solref and limit_solimp; per control step set ctrl = pd_target and step `substeps` times",
+        **({"limit_solref": [2.0 / sim_hz, 1.0], "limit_solimp": list(HARD_LIMIT_SOLIMP)} if joint_limits == "hard" else {}),
     }
 
 

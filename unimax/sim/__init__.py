@@ -12,6 +12,7 @@ import numpy as np
 
 from unimax.character.character import Character
 from unimax.sim.backend import DEFAULT_SIM_HZ, BatchedSim, SimFrame
+from unimax.sim.model import JointLimits
 from unimax.sim.pillar import Pillar
 
 Backend = Literal["mujoco", "mjx"]
@@ -30,6 +31,7 @@ def make_sim(
     mjx_match_mujoco: bool = True,
     persistent: bool = True,
     pillar: Pillar | None = None,
+    joint_limits: JointLimits = "soft",
 ) -> BatchedSim:
     """Create ``num_envs`` simulations of ``character`` on ``backend`` (``persistent``: mujoco only), each with
     ``pillar`` beside it when given (mujoco only: the mjx backend refuses it, saying what it lacks)."""
@@ -38,12 +40,14 @@ def make_sim(
 
         return MujocoBatchSim(
             character, num_envs, threads=threads, sim_hz=sim_hz, fallback_qpos=fallback_qpos, state_limit=state_limit, persistent=persistent, pillar=pillar,
+            joint_limits=joint_limits,
         )
     if backend == "mjx":
         from unimax.sim.mjx_backend import MjxSim
 
         return MjxSim(
             character, num_envs, sim_hz=sim_hz, impl=mjx_impl, fallback_qpos=fallback_qpos, state_limit=state_limit, match_mujoco=mjx_match_mujoco, pillar=pillar,
+            joint_limits=joint_limits,
         )
     raise ValueError(f"unknown simulation backend {backend!r}; expected one of {list(BACKENDS)}")
 

@@ -29,7 +29,7 @@ import torch
 from unimax.character.character import Character
 from unimax import rotations as rot
 from unimax.sim.backend import DEFAULT_SIM_HZ, SIM_STATE_FIELDS, SimFrame, Tensor, check_env_ids, check_sim_state
-from unimax.sim.model import build_sim_model
+from unimax.sim.model import JointLimits, build_sim_model
 from unimax.sim.pillar import Pillar
 
 
@@ -78,6 +78,7 @@ class MjxSim:
         state_limit: float = 1e4,
         match_mujoco: bool = True,
         pillar: Pillar | None = None,
+        joint_limits: JointLimits = "soft",
     ) -> None:
         if pillar is not None:
             raise NotImplementedError(self.PILLAR_MISSING)
@@ -102,7 +103,7 @@ class MjxSim:
         self.num_envs = int(num_envs)
         self.physics_dt = 1.0 / float(sim_hz)
         self.impl = impl
-        self.model = build_sim_model(character, sim_hz, ground_sensors=False)
+        self.model = build_sim_model(character, sim_hz, ground_sensors=False, joint_limits=joint_limits)
         self._mx = mjx.put_model(self.model, impl=impl)
         jdev = jax.devices()[0]
         self.device = torch.device("cuda", jdev.id) if jdev.platform == "gpu" else torch.device("cpu")

@@ -13,7 +13,11 @@ Two changes, neither of which alters the dynamics of the character:
   state turns non-finite and the backend resets it to the caller's fallback state and
   counts it.
 
-The physics timestep is set to ``1 / sim_hz``. With a :class:`~unimax.sim.pillar.Pillar`, the
+The physics timestep is set to ``1 / sim_hz``. ``joint_limits="hard"`` makes the hinges' range
+limits as stiff as the timestep allows (:func:`apply_joint_limits`); the default ``"soft"`` keeps
+the MJCF's (MuJoCo's default softness), under which the warrior's PD servos push a hip up to ~7°
+through its range statically and a policy up to ~40° (docs/EXPERIMENTS.md, "What tells the policy
+from the data"); Isaac Gym, where ASE trains, enforces hard limits. With a :class:`~unimax.sim.pillar.Pillar`, the
 model also holds the pillar (appended after the character, :mod:`unimax.sim.pillar`) and a second
 contact sensor per character body, counting its contacts with the pillar: the per-body "touches
 the pillar" mask, from the same contact list as the ground mask.
@@ -21,11 +25,19 @@ the pillar" mask, from the same contact list as the ground mask.
 
 from __future__ import annotations
 
+from typing import Literal, get_args
+
 import mujoco
 import numpy as np
 
 from unimax.character.character import Character
 from unimax.sim.pillar import PILLAR_BODY, PILLAR_COUNTS, Pillar, add_pillar
+
+JointLimits = Literal["soft", "hard"]
+JOINT_LIMITS: tuple[str, ...] = get_args(JointLimits)
+# hard limits: MuJoCo's stiffest stable constraint, time constant 2 timesteps (its own safety floor),
+# critically damped, impedance 0.99-0.999 (soft default 0.9-0.95) reached within 1 mm/mrad
+HARD_LIMIT_SOLIMP = (0.99, 0.999, 0.001)
 
 GROUND_SENSOR_PREFIX = "unimax_ground/"
 PILLAR_SENSOR_PREFIX = "unimax_pillar/"
@@ -67,8 +79,21 @@ def _add_contact_sensors(spec: mujoco.MjSpec, bodies: list[str], other: str, pre
         sensor.intprm[2] = 1  # num: one slot (found still counts all contacts)
 
 
-def build_sim_model(character: Character, sim_hz: float, ground_sensors: bool = True, pillar: Pillar | None = None) -> mujoco.MjModel:
-    """Compile the character's MJCF (and ``pillar``) for simulation at ``sim_hz`` (see module docstring)."""
+def apply_joint_limits(model: mujoco.MjModel, joint_limits: JointLimits, njnt: int | None = None) -> None:
+    """Set the range-limit softness of the first ``njnt`` joints (default all) that have a range, in place; after the timestep is set."""
+    if joint_limits not in JOINT_LIMITS:
+        raise ValueError(f"joint_limits must be one of {list(JOINT_LIMITS)}, got {joint_limits!r}")
+    if joint_limits == "soft":
+        return
+    n = model.njnt if njnt is None else njnt
+    limited = np.nonzero(model.jnt_limited[:n])[0]
+    model.jnt_solref[limited] = (2.0 * model.opt.timestep, 1.0)
+    model.jnt_solimp[limited, :3] = HARD_LIMIT_SOLIMP
+
+
+def build_sim_model(character: Character, sim_hz: float, ground_sensors: bool = True, pillar: Pillar | None = None,
+                    joint_limits: JointLimits = "soft") -> mujoco.MjModel:
+    """Compile the character's MJCF (and ``pillar``) for simulation at ``sim_hz`` with ``joint_limits`` (see module docstring)."""
     if sim_hz <= 0:
         raise ValueError(f"sim_hz must be positive, got {sim_hz}")
     spec = mujoco.MjSpec.from_file(str(character.mjcf_path))
@@ -82,6 +107,7 @@ def build_sim_model(character: Character, sim_hz: float, ground_sensors: bool = 
     _check_same_physics(character, model, with_pillar=pillar is not None)
     model.opt.timestep = 1.0 / sim_hz
     model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+    apply_joint_limits(model, joint_limits, njnt=character.model.njnt)
     return model
 
 

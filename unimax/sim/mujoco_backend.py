@@ -41,7 +41,7 @@ import torch
 from unimax.character.character import Character
 from unimax import rotations as rot
 from unimax.sim.backend import DEFAULT_SIM_HZ, SIM_STATE_FIELDS, SimFrame, Tensor, check_env_ids, check_sim_state
-from unimax.sim.model import PILLAR_SENSOR_PREFIX, build_sim_model, contact_sensor_columns, ground_sensor_columns
+from unimax.sim.model import PILLAR_SENSOR_PREFIX, JointLimits, build_sim_model, contact_sensor_columns, ground_sensor_columns
 from unimax.sim.pillar import Pillar
 
 _STAGE_VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
@@ -101,6 +101,7 @@ class MujocoBatchSim:
         state_limit: float = 1e4,
         persistent: bool = True,
         pillar: Pillar | None = None,
+        joint_limits: JointLimits = "soft",
     ) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
@@ -111,7 +112,7 @@ class MujocoBatchSim:
         self.state_limit = float(state_limit)
         self.num_failures = 0
         self.pillar = pillar
-        self.model = build_sim_model(character, sim_hz, pillar=pillar)
+        self.model = build_sim_model(character, sim_hz, pillar=pillar, joint_limits=joint_limits)
         self._nq, self._nv = int(character.model.nq), int(character.model.nv)  # the character's coordinates come first
         self.batch = mujoco.batch.Batch(self.model, nsim=self.num_envs, nthread=int(threads), persistent=bool(persistent))
         self.threads = self.batch.nthread
