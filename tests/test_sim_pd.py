@@ -163,5 +163,10 @@ def test_joint_limits_are_refused_by_name():
     from unimax.character import load_character
     from unimax.sim.model import build_sim_model
 
+    from unimax.config import ConfigError
+    from unimax.envs.config import CharacterEnvConfig
+
     with pytest.raises(ValueError, match="joint_limits"):
         build_sim_model(load_character("warrior"), 150.0, joint_limits="rigid")
+    with pytest.raises(ConfigError, match="env.joint_limits"):
+        CharacterEnvConfig(joint_limits="rigid")

@@ -7,6 +7,7 @@ from typing import Any, Literal
 
 from unimax.config import ConfigError
 from unimax.sim import DEFAULT_SIM_HZ, Backend, JointLimits
+from unimax.sim.model import JOINT_LIMITS
 
 InitMode = Literal["default", "start", "random", "hybrid"]
 
@@ -69,6 +70,8 @@ class CharacterEnvConfig:
             raise ConfigError(f"episode_length must be >= 1, got {self.episode_length}")
         if not 0.0 <= self.hybrid_prob <= 1.0:
             raise ConfigError(f"hybrid_prob must be in [0, 1], got {self.hybrid_prob}")
+        if self.joint_limits not in JOINT_LIMITS:
+            raise ConfigError(f"env.joint_limits must be one of {list(JOINT_LIMITS)}, got {self.joint_limits!r}")
         if self.disc_history < 1:
             raise ConfigError(f"disc_history must be >= 1, got {self.disc_history}")
 
