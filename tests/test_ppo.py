@@ -293,6 +293,35 @@ def test_the_late_learning_rate_replaces_the_schedule_from_its_sample_count():
         PPOConfig(late_learning_rate=0.0)
 
 
+def test_the_log_std_anneal_follows_its_line_and_stops_learning_it():
+    """From the first call at or past 1000 samples (100 per rollout) log_std leaves its learned
+    value (-1.0, at 900) on a straight line that reaches -3.0 at 1000 + 1000 samples and stays."""
+    torch.manual_seed(0)
+    ac = ActorCritic(2, 2, latent_dim=2, actor_hidden=(8,), critic_hidden=(8,), log_std_init=-1.0, learn_log_std=True)
+    ppo = PPO(ac, PPOConfig(anneal_log_std_to=-3.0, anneal_log_std_from_samples=1000, anneal_log_std_over_samples=1000))
+    ppo.anneal_log_std(900, 100)
+    assert ac.log_std.requires_grad and torch.equal(ac.log_std, torch.full((2,), -1.0))
+    for samples in range(1000, 2400, 100):
+        ppo.anneal_log_std(samples, 100)
+        expected = -1.0 - 2.0 * min(1.0, (samples - 900) / 1100)
+        torch.testing.assert_close(ac.log_std.detach(), torch.full((2,), expected), atol=1e-6, rtol=0)
+    assert not ac.log_std.requires_grad
+    actor_before = [p.detach().clone() for p in ac.actor.parameters()]
+    gen = torch.Generator().manual_seed(1)
+    _bandit_iteration(ppo, gen, torch.tensor([[0.5, -0.5], [-0.5, 0.5]]), n=64)
+    assert torch.equal(ac.log_std, torch.full((2,), -3.0))  # the update no longer moves it ...
+    assert any(not torch.equal(a, p) for a, p in zip(actor_before, ac.actor.parameters()))  # ... but trains the actor
+
+
+def test_a_log_std_anneal_over_no_samples_sets_it_at_once():
+    ac = ActorCritic(2, 2, actor_hidden=(8,), critic_hidden=(8,), log_std_init=-1.6, learn_log_std=True)
+    ppo = PPO(ac, PPOConfig(anneal_log_std_to=-2.9, anneal_log_std_from_samples=500))
+    ppo.anneal_log_std(520, 64)
+    assert torch.equal(ac.log_std, torch.full((2,), -2.9))
+    with pytest.raises(ValueError, match="anneal_log_std_over_samples"):
+        PPOConfig(anneal_log_std_over_samples=-1)
+
+
 def test_update_reports_stats_and_ppo_state_round_trips():
     torch.manual_seed(0)
     ac = ActorCritic(2, 2, latent_dim=2, actor_hidden=(8,), critic_hidden=(8,))

@@ -143,16 +143,22 @@ def test_dataset_mean_init_targets_the_mean_pose(builtin_encoder, tmp_path):
     assert inside.sum() > 20
 
 
-def test_resume_is_exact(builtin_encoder, tmp_path):
+# 64 samples per iteration: the anneal starts at the second rollout and ends at the fourth,
+# so the checkpoint after the second falls inside it
+LOG_STD_ANNEAL = ["ppo.anneal_log_std_to=-2.9", "ppo.anneal_log_std_from_samples=64", "ppo.anneal_log_std_over_samples=128"]
+
+
+@pytest.mark.parametrize("extra", [[], LOG_STD_ANNEAL], ids=["default", "log_std_anneal"])
+def test_resume_is_exact(builtin_encoder, tmp_path, extra):
     """Four iterations straight == two, checkpoint, a fresh process state, two more."""
-    straight = UniMaxTrainer(_config(builtin_encoder, tmp_path / "a"), quiet=True)
+    straight = UniMaxTrainer(_config(builtin_encoder, tmp_path / "a", *extra), quiet=True)
     straight.train(max_iterations=4)
 
-    first = UniMaxTrainer(_config(builtin_encoder, tmp_path / "b"), quiet=True)
+    first = UniMaxTrainer(_config(builtin_encoder, tmp_path / "b", *extra), quiet=True)
     first.train(max_iterations=2)
     del first
     torch.manual_seed(12345)  # disturb the global RNG: resume must restore it
-    resumed = UniMaxTrainer(_config(builtin_encoder, tmp_path / "b"), quiet=True)
+    resumed = UniMaxTrainer(_config(builtin_encoder, tmp_path / "b", *extra), quiet=True)
     resumed.load_state_dict(load_checkpoint(tmp_path / "b" / "checkpoint.pt"))
     resumed.train(max_iterations=2)
 
@@ -161,6 +167,16 @@ def test_resume_is_exact(builtin_encoder, tmp_path):
         assert torch.equal(a, b), f"policy {name} differs after resume"
     for (name, a), (_, b) in zip(straight.disc.state_dict().items(), resumed.disc.state_dict().items()):
         assert torch.equal(a, b), f"discriminator {name} differs after resume"
+
+
+def test_the_log_std_anneal_sets_the_rollouts_noise(builtin_encoder, tmp_path):
+    """cpu-small learns log_std from -1.6; the anneal takes it to -2.9 by the fourth rollout, and logs each rollout's."""
+    trainer = UniMaxTrainer(_config(builtin_encoder, tmp_path, *LOG_STD_ANNEAL), quiet=True)
+    trainer.train(max_iterations=4)
+    stds = _scalar_column(tmp_path, "ppo/action_std")
+    assert stds[0] == pytest.approx(float(torch.tensor(-1.6).exp()), rel=1e-6)
+    assert stds[0] > stds[1] > stds[2] > stds[3] == pytest.approx(float(torch.tensor(-2.9).exp()), rel=1e-6)
+    assert torch.equal(trainer.policy.log_std, torch.full_like(trainer.policy.log_std, -2.9))
 
 
 def test_encoder_of_another_dataset_is_refused(builtin_encoder, tmp_path, sword_shield_dir):

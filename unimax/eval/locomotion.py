@@ -225,7 +225,7 @@ def run_locomotion(subject: Subject, motion_lib, space: SkillSpace, cfg: Locomot
         sphere = _sphere_travel(actor, space, cfg, dt, seed)
     else:
         sphere = {"skipped": "locomotion.sphere_rollouts = 0"}
-    held = _held_centers(actor, space, motion_lib.clip_names, per_clip, cfg, dt) if cfg.held_centers else {"skipped": "locomotion.held_centers = false"}
+    held = _held_centers(actor, space, motion_lib.clip_names, per_clip, cfg, dt, seed) if cfg.held_centers else {"skipped": "locomotion.held_centers = false"}
 
     def mean(values: list[float]) -> float:
         return sum(values) / len(values) if values else float("nan")
@@ -285,10 +285,10 @@ def _held_travel(actor: Subject, z: Tensor, cfg: LocomotionConfig, dt: float) ->
     return travel_summary(traj.fields["root_pos"][up, skip - 1:], traj.fields["root_rot"][up, skip - 1:], dt), up, window
 
 
-def _held_centers(actor: Subject, space: SkillSpace, clip_names: list[str], per_clip: dict[str, dict], cfg: LocomotionConfig, dt: float) -> dict:
+def _held_centers(actor: Subject, space: SkillSpace, clip_names: list[str], per_clip: dict[str, dict], cfg: LocomotionConfig, dt: float, seed: int) -> dict:
     """Each clip's z (its center) held from standing, against the clip's travel from its first frame (``per_clip``'s reference)."""
     n = len(clip_names)
-    s, up, window = _held_travel(actor, space.clip_embeddings(torch.arange(n), torch.Generator().manual_seed(0)), cfg, dt)
+    s, up, window = _held_travel(actor, space.clip_embeddings(torch.arange(n), torch.Generator().manual_seed(seed)), cfg, dt)
     if up is None:
         return {"skipped": "a kinematic subject does not follow z"}
     out: dict = {"rollouts": n, "fallen": int((~up).sum()), "seconds": window, "per_clip": {}}

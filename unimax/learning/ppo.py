@@ -295,6 +295,13 @@ class PPOConfig:
     # (PPO runs hot late in a run: docs/EXPERIMENTS.md, "PPO's learning rate late in the run")
     late_learning_rate: float | None = None
     late_after_samples: int = 0  # transitions (every process's) after which late_learning_rate applies
+    # the policy's noise annealed, no longer learned, late in a run: from anneal_log_std_from_samples
+    # on, log_std falls linearly to anneal_log_std_to over anneal_log_std_over_samples (ASE and CALM
+    # keep it fixed at -2.9; a policy trained at its learned ~0.12 is 5 points less controllable
+    # sampled than deterministic: docs/EXPERIMENTS.md, "The policy's noise at the end of a run")
+    anneal_log_std_to: float | None = None
+    anneal_log_std_from_samples: int = 0  # transitions (every process's) at which the anneal starts
+    anneal_log_std_over_samples: int = 0  # transitions it takes (0: at once)
     gamma: float = 0.99  # discount factor
     lam: float = 0.95  # GAE lambda
     num_epochs: int = 10  # passes over each rollout per iteration
@@ -317,6 +324,11 @@ class PPOConfig:
             raise ValueError(f"ppo.late_learning_rate must be positive (or null for none), got {self.late_learning_rate}")
         if self.late_after_samples < 0:
             raise ValueError(f"ppo.late_after_samples must be >= 0, got {self.late_after_samples}")
+        if self.anneal_log_std_from_samples < 0 or self.anneal_log_std_over_samples < 0:
+            raise ValueError(
+                "ppo.anneal_log_std_from_samples and ppo.anneal_log_std_over_samples must be >= 0, got "
+                f"{self.anneal_log_std_from_samples} and {self.anneal_log_std_over_samples}"
+            )
 
 
 class LatentModel(Protocol):
@@ -353,6 +365,22 @@ class PPO:
         for group in self.optimizer.param_groups:
             group["lr"] = lr
         return lr
+
+    def anneal_log_std(self, samples: int, step_samples: int) -> None:
+        """Before the rollout that starts ``samples`` transitions in (``step_samples`` per rollout),
+        move ``log_std`` onto the anneal's line and stop learning it; nothing before the anneal starts.
+
+        Stateless, so a resumed run continues exactly: each call covers one rollout's share of what
+        is left of the anneal, from wherever ``log_std`` stands (its learned value on the first call)."""
+        cfg, log_std = self.config, self.policy.log_std
+        if cfg.anneal_log_std_to is None or samples < cfg.anneal_log_std_from_samples:
+            return
+        log_std.requires_grad_(False)  # Adam skips it from here on (its grad stays None)
+        end = cfg.anneal_log_std_from_samples + cfg.anneal_log_std_over_samples
+        left_before = end - samples + step_samples  # of the anneal, before this rollout's step
+        share = 1.0 if left_before <= step_samples else step_samples / left_before
+        with torch.no_grad():
+            log_std.add_(share * (cfg.anneal_log_std_to - log_std))
 
     def update(self, buffer: RolloutBuffer, generator: torch.Generator | None = None, latent_model: LatentModel | None = None) -> dict[str, float]:
         """Mini-epochs of clipped-surrogate updates on a rollout whose returns are computed.

@@ -333,6 +333,8 @@ class UniMaxTrainer:
     # ------------------------------------------------------------------ iteration
     def iterate(self) -> dict[str, float]:
         t0 = time.perf_counter()
+        self.ppo.anneal_log_std(self.samples, self.samples_per_iteration)
+        rollout_std = float(self.policy.log_std.detach().exp().mean())
         self.collect()
         t_collect = time.perf_counter()
         rewards = self.compute_rewards()
@@ -366,6 +368,7 @@ class UniMaxTrainer:
             "time/collect_s": t_collect - t0,
             "time/update_s": t_end - t_rewards,
             "samples_per_s": steps / max(t_end - t0, 1e-9),
+            "ppo/action_std": rollout_std,  # the rollout's exploration noise, mean over actions
             **{f"ppo/{k}": v for k, v in ppo_stats.items()},
             **disc_stats,
             **self.source_stats,

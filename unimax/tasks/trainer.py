@@ -119,6 +119,11 @@ class TaskTrainer:
             return None
         return self.controller.center(r.style_clip)
 
+    @property
+    def samples_per_iteration(self) -> int:
+        """Low-level transitions per rollout (what ``samples`` and ``total_samples`` count)."""
+        return self.cfg.horizon * self.env.num_envs * self.cfg.llc_steps
+
     # ------------------------------------------------------------------ rollout
     @torch.no_grad()
     def collect(self) -> dict[str, float]:
@@ -140,7 +145,7 @@ class TaskTrainer:
             success_steps += float(info["success"].float().mean()) / cfg.horizon
             self._track_episodes(reward.total, info, terminated | truncated)
             self.obs = obs
-        self.samples += cfg.horizon * env.num_envs * cfg.llc_steps
+        self.samples += self.samples_per_iteration
         return {**sums, "success_steps": success_steps}
 
     def _track_episodes(self, reward: Tensor, info: dict[str, Any], done: Tensor) -> None:
@@ -162,6 +167,7 @@ class TaskTrainer:
 
     def iterate(self) -> dict[str, float]:
         t0 = time.perf_counter()
+        self.ppo.anneal_log_std(self.samples, self.samples_per_iteration)
         rollout = self.collect()
         t_collect = time.perf_counter()
         with torch.no_grad():
@@ -171,7 +177,7 @@ class TaskTrainer:
         ppo_stats = self.ppo.update(self.buffer, generator=self.generator)
         t_end = time.perf_counter()
         self.iteration += 1
-        steps = self.cfg.horizon * self.env.num_envs * self.cfg.llc_steps
+        steps = self.samples_per_iteration
         return {
             **rollout,
             **self._pop_episodes(),
