@@ -77,7 +77,7 @@ def test_relu_network_logit_and_gradient_penalty_by_hand():
     assert logits[0].item() == pytest.approx(2 * 1.5 - 3 * 2.0 + 0.1)  # both units active
     assert logits[1].item() == pytest.approx(2 * 1.5 + 0.1)  # second unit off (pre-activation −2)
     x = obs.clone().requires_grad_(True)
-    gp = gradient_penalty(disc.logits_from_preprocessed(x, z), x)
+    gp = gradient_penalty(disc.logits_from_preprocessed(x, disc.condition(obs, z)), x)
     assert gp.item() == pytest.approx((13.0 + 4.0) / 2)  # ∇ = (2, −3) and (2, 0)
     cfg = DiscriminatorLossConfig(grad_penalty=1.0, logit_reg=0.0, weight_decay=1.0)
     out = discriminator_loss(disc, obs, z, None, None, obs, z, cfg)
@@ -90,7 +90,7 @@ def test_gradient_penalty_of_a_linear_discriminator_is_the_weight_norm():
     disc = ConditionalDiscriminator(frame_dim=5, latent_dim=3, num_frames=2, hidden=(), normalize_obs=False)
     w_state = disc.logit_layer.weight[0, :10].detach()
     x = torch.randn(7, 10, requires_grad=True)
-    gp = gradient_penalty(disc.logits_from_preprocessed(x, torch.randn(7, 3)), x)
+    gp = gradient_penalty(disc.logits_from_preprocessed(x, disc.condition(x.detach(), torch.randn(7, 3))), x)
     assert gp.item() == pytest.approx(w_state.square().sum().item(), rel=1e-6)
     # the penalty is differentiable: its gradient w.r.t. the weights is 2w on the state part
     gp.backward()
@@ -143,6 +143,29 @@ def test_progress_input_is_added_after_normalization_and_kept_out_of_the_statist
     assert torch.allclose(disc.preprocess(torch.cat([frames, phi], 1)), plain.preprocess(frames) + phi, atol=1e-6)
     with pytest.raises(ValueError, match=r"\[frames \| encodings\]"):
         disc.preprocess(frames)
+
+
+def test_the_stage_condition_enters_beside_z_outside_the_gradient_penalty():
+    """A linear D on [frames | φ] with stage_inputs=2: the logit reads φ's newest-frame dims twice
+    (added to the state and beside z), the gradient penalty sees only the state's weights."""
+    disc = ConditionalDiscriminator(frame_dim=3, latent_dim=1, num_frames=2, hidden=(), normalize_obs=False, progress_input=True, stage_inputs=2)
+    w_state, w_z, w_stage = torch.tensor([1.0, -2.0, 0.5, 0.0, 1.0, 3.0]), torch.tensor([4.0]), torch.tensor([-5.0, 7.0])
+    with torch.no_grad():
+        disc.logit_layer.weight.copy_(torch.cat([w_state, w_z, w_stage])[None])
+        disc.logit_layer.bias.zero_()
+    g = torch.Generator().manual_seed(0)
+    frames, phi, z = torch.randn(5, 6, generator=g), torch.randn(5, 6, generator=g), torch.randn(5, 1, generator=g)
+    logits = disc(torch.cat([frames, phi], 1), z)
+    expected = (frames + phi) @ w_state + z[:, 0] * w_z + phi[:, :2] @ w_stage  # frame 0 (the newest) leads
+    torch.testing.assert_close(logits, expected)
+    x = (frames + phi).requires_grad_(True)
+    gp = gradient_penalty(disc.logits_from_preprocessed(x, disc.condition(torch.cat([frames, phi], 1), z)), x)
+    assert gp.item() == pytest.approx(float(w_state.square().sum()))
+    cfg = DiscriminatorLossConfig(grad_penalty=1.0, logit_reg=0.0, weight_decay=0.0)
+    sample = torch.cat([frames, phi], 1)
+    assert discriminator_loss(disc, sample, z, None, None, sample, z, cfg).grad_penalty.item() == pytest.approx(gp.item())
+    with pytest.raises(ValueError, match="stage_inputs"):
+        ConditionalDiscriminator(frame_dim=3, latent_dim=1, stage_inputs=2)  # no progress input to read
 
 
 def test_discriminator_learns_to_use_z():

@@ -148,7 +148,7 @@ def test_dataset_mean_init_targets_the_mean_pose(builtin_encoder, tmp_path):
 LOG_STD_ANNEAL = ["ppo.anneal_log_std_to=-2.9", "ppo.anneal_log_std_from_samples=64", "ppo.anneal_log_std_over_samples=128"]
 
 
-@pytest.mark.parametrize("extra", [[], LOG_STD_ANNEAL], ids=["default", "log_std_anneal"])
+@pytest.mark.parametrize("extra", [[], LOG_STD_ANNEAL, ["disc.stage_mismatch_share=0.5", "networks.disc_stage_inputs=16"]], ids=["default", "log_std_anneal", "staged"])
 def test_resume_is_exact(builtin_encoder, tmp_path, extra):
     """Four iterations straight == two, checkpoint, a fresh process state, two more."""
     straight = UniMaxTrainer(_config(builtin_encoder, tmp_path / "a", *extra), quiet=True)
@@ -177,6 +177,44 @@ def test_the_log_std_anneal_sets_the_rollouts_noise(builtin_encoder, tmp_path):
     assert stds[0] == pytest.approx(float(torch.tensor(-1.6).exp()), rel=1e-6)
     assert stds[0] > stds[1] > stds[2] > stds[3] == pytest.approx(float(torch.tensor(-2.9).exp()), rel=1e-6)
     assert torch.equal(trainer.policy.log_std, torch.full_like(trainer.policy.log_std, -2.9))
+
+
+STAGED = ["disc.stage_mismatch_share=1.0", "networks.disc_stage_inputs=16"]
+
+
+def test_stage_mismatches_keep_the_transition_and_center_and_change_the_stage(builtin_encoder, tmp_path):
+    """With every eligible mismatch a stage mismatch: each positive conditioned on its center (φ ≠ 0)
+    comes back as a negative with the same frames and z and the encoding of another stage (decoded
+    against an independent sinusoid table); the vMF-conditioned ones stay mismatches of z."""
+    from unimax.learning.progress_encoding import sinusoidal_encoding
+
+    trainer = UniMaxTrainer(_config(builtin_encoder, tmp_path, *STAGED), quiet=True)
+    assert float(trainer.lib.durations.min()) >= 2 * trainer.cfg.skills.stage_length  # every built-in clip is eligible
+    pos, z_pos, mis, z_mis = trainer.source.disc_examples(512, torch.Generator().manual_seed(3))
+    d = trainer.disc.obs_dim
+    frame_dim = trainer.disc.frame_dim
+    phi_pos, phi_mis = pos[:, d : d + frame_dim].double(), mis[:, d : d + frame_dim].double()  # newest frame's φ
+    on_center = phi_pos.abs().sum(1) > 0
+    assert 100 < int(on_center.sum()) < 412  # skills.center_prob = 0.5
+    table = sinusoidal_encoding(torch.arange(40), frame_dim)
+
+    def stage(phi: torch.Tensor) -> torch.Tensor:
+        err, idx = (phi[:, None, :] - table[None]).abs().amax(-1).min(1)
+        assert float(err.max()) < 1e-5  # every encoding is exactly some stage's
+        return idx
+
+    assert torch.equal(mis[on_center, :d], pos[on_center, :d]) and torch.equal(z_mis[on_center], z_pos[on_center])
+    assert bool((stage(phi_mis[on_center]) != stage(phi_pos[on_center])).all())
+    assert not torch.isclose(z_mis[~on_center], z_pos[~on_center], atol=1e-3).all(-1).any()  # another clip's z
+    stats = trainer.iterate()  # D takes the stage beside z and trains on these negatives
+    assert torch.isfinite(torch.tensor([stats["disc/total"], stats["disc/acc_mismatch"]])).all()
+
+
+def test_stage_settings_need_the_normalized_progress_encoding(builtin_encoder, tmp_path):
+    from unimax.config import ConfigError
+
+    with pytest.raises(ConfigError, match="disc_stage_inputs.*progress_space=raw"):
+        _config(builtin_encoder, tmp_path, *STAGED, "skills.progress_space=raw")
 
 
 def test_encoder_of_another_dataset_is_refused(builtin_encoder, tmp_path, sword_shield_dir):

@@ -132,4 +132,5 @@ def read_trainer_checkpoint(spec: str | Path) -> dict[str, Any]:
         config.setdefault("method", "unimax")  # from before the CALM baseline trained in this engine
         if isinstance(config.get("networks"), dict):
             config["networks"].setdefault("disc_dropout", 0.0)  # from before D could mask its features (C·ASE)
+            config["networks"].setdefault("disc_stage_inputs", 0)  # from before D could take the stage beside z
     return state

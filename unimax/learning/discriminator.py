@@ -47,7 +47,10 @@ class ConditionalDiscriminator(nn.Module):
     With ``progress_input`` a sample is ``[frames | φ]`` (2·F·D wide): the raw frames and
     their motion-progress encodings, which are added *after* normalization,
     ``normalize(s) + φ``, and stay out of the normalizer's statistics (see
-    :mod:`unimax.learning.progress_encoding`).
+    :mod:`unimax.learning.progress_encoding`). With ``stage_inputs`` = k > 0 the first k
+    dimensions of the newest frame's φ also enter beside z: a condition like z, outside the
+    gradient penalty (which bounds how much a φ added to the state can move the logit:
+    docs/EXPERIMENTS.md, "A stage condition for the discriminator").
     """
 
     def __init__(
@@ -62,6 +65,7 @@ class ConditionalDiscriminator(nn.Module):
         progress_input: bool = False,
         latent_scale: float = 1.0,
         dropout: float = 0.0,
+        stage_inputs: int = 0,
     ) -> None:
         super().__init__()
         if frame_dim <= 0 or latent_dim < 0 or num_frames <= 0:
@@ -73,8 +77,11 @@ class ConditionalDiscriminator(nn.Module):
         self.obs_dim = frame_dim * num_frames
         self.progress_input = bool(progress_input)
         self.sample_dim = self.obs_dim * (2 if self.progress_input else 1)  # width of a stored sample
+        if stage_inputs and not (self.progress_input and 0 < stage_inputs <= frame_dim):
+            raise ValueError(f"stage_inputs={stage_inputs} needs progress_input and at most frame_dim={frame_dim} dimensions")
+        self.stage_inputs = int(stage_inputs)
         layers: list[nn.Module] = []
-        sizes = [self.obs_dim + latent_dim, *hidden]
+        sizes = [self.obs_dim + latent_dim + self.stage_inputs, *hidden]
         for a, b in zip(sizes[:-1], sizes[1:]):
             layers += ([nn.Dropout(dropout)] if dropout > 0 else []) + [nn.Linear(a, b), ACTIVATIONS[activation]()]
         self.trunk = nn.Sequential(*layers)
@@ -115,14 +122,24 @@ class ConditionalDiscriminator(nn.Module):
             frames = frames + progress
         return frames.reshape(-1, self.obs_dim)
 
-    def logits_from_preprocessed(self, x: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
-        if z.shape != (x.shape[0], self.latent_dim):
-            raise ValueError(f"expected z of shape {(x.shape[0], self.latent_dim)}, got {tuple(z.shape)}")
-        return self.logit_layer(self.trunk(torch.cat([x, z.to(x.dtype) * self.latent_scale], dim=-1))).squeeze(-1)
+    def condition(self, disc_obs: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        """What D is conditioned on beside the state (no gradient penalty on it): the scaled z, and
+        with ``stage_inputs`` the leading dimensions of the newest frame's progress encoding."""
+        if z.shape != (disc_obs.shape[0], self.latent_dim):
+            raise ValueError(f"expected z of shape {(disc_obs.shape[0], self.latent_dim)}, got {tuple(z.shape)}")
+        scaled = z.to(disc_obs.dtype) * self.latent_scale
+        if not self.stage_inputs:
+            return scaled
+        progress = self._split(disc_obs)[1]
+        return torch.cat([scaled, progress[:, 0, : self.stage_inputs]], dim=-1)  # newest frame first
+
+    def logits_from_preprocessed(self, x: torch.Tensor, condition: torch.Tensor) -> torch.Tensor:
+        """Logits (N,) for :meth:`preprocess`'s input and :meth:`condition`'s."""
+        return self.logit_layer(self.trunk(torch.cat([x, condition.to(x.dtype)], dim=-1))).squeeze(-1)
 
     def forward(self, disc_obs: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         """Logits (N,) for raw discriminator observations and embeddings."""
-        return self.logits_from_preprocessed(self.preprocess(disc_obs), z)
+        return self.logits_from_preprocessed(self.preprocess(disc_obs), self.condition(disc_obs, z))
 
     def linear_weights(self) -> list[torch.Tensor]:
         """Every Linear layer's weight matrix (biases excluded), logit layer last."""
@@ -234,7 +251,7 @@ def discriminator_loss(
     penalty is taken w.r.t. the normalized state input of the positives (not z), as in CALM.
     """
     x_pos = disc.preprocess(positive_obs).detach().requires_grad_(True)
-    pos_logits = disc.logits_from_preprocessed(x_pos, positive_z)
+    pos_logits = disc.logits_from_preprocessed(x_pos, disc.condition(positive_obs, positive_z))
     pol_logits = disc(policy_obs, policy_z)
     has_mismatch = mismatch_obs is not None and mismatch_obs.shape[0] > 0
     mis_logits = disc(mismatch_obs, mismatch_z) if has_mismatch else None

@@ -148,8 +148,10 @@ class TrainedEncoderSource(SkillSource):
 class ClusterSkills(SkillSource):
     """UniMax: z = u_m or z ~ vMF(u_m, κ) for the clip m an environment performs (stage-1 centers)."""
 
-    def __init__(self, artifact, motion_lib, character, skills_cfg, frames: int, dt: float) -> None:
+    def __init__(self, artifact, motion_lib, character, skills_cfg, frames: int, dt: float, stage_mismatch_share: float = 0.0) -> None:
         self.artifact = artifact
+        self.stage_mismatch_share = float(stage_mismatch_share)
+        self.stage_length = float(skills_cfg.stage_length)
         self.sampler = SkillSampler(
             artifact.centers, motion_lib.durations, skills_cfg.center_prob, skills_cfg.kappa, skills_cfg.stage_length, skills_cfg.progress_encoding,
             duplicate_groups=artifact.duplicate_groups,
@@ -191,8 +193,26 @@ class ClusterSkills(SkillSource):
         others = self.sampler.other_clips(clips, generator)
         z_mis, center_mis = self.sampler.embeddings(others, generator)
         # a mismatch keeps the dataset transition and its progress (if conditioned on a center)
-        mis = self.disc_samples(frames, times, clips, center_mis)
+        mis_times, mis_progress = times, center_mis
+        if self.stage_mismatch_share > 0.0:
+            staged = self.stage_mismatches(clips, center_pos, generator)
+            z_mis = torch.where(staged[:, None], z_pos, z_mis)
+            mis_progress = torch.where(staged, center_pos, center_mis)
+            mis_times = torch.where(staged[:, None], self.other_stage_times(times, clips), times)
+        mis = self.disc_samples(frames, mis_times, clips, mis_progress)
         return pos, z_pos, mis, z_mis
+
+    def stage_mismatches(self, clips: Tensor, center_pos: Tensor, generator: torch.Generator) -> Tensor:
+        """Which mismatches are of the stage (``stage_mismatch_share`` of them, drawn among the positives
+        conditioned on their center, in clips of at least two stages); the rest are of z."""
+        durations = self.sampler.durations[clips].to(torch.float64)
+        eligible = center_pos & (durations >= 2 * self.stage_length)
+        return eligible & (torch.rand(clips.shape[0], generator=generator) < self.stage_mismatch_share)
+
+    def other_stage_times(self, times: Tensor, clips: Tensor) -> Tensor:
+        """Each frame time moved by half its clip, wrapped inside it: a clip of ≥ 2 stages lands in another stage."""
+        durations = self.sampler.durations[clips].to(times.dtype)[:, None]
+        return torch.remainder(times + durations / 2, durations)
 
 
 class CalmSkills(TrainedEncoderSource):

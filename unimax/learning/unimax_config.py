@@ -22,6 +22,10 @@ class NetworkConfig:
     # element-wise feature masking (C·ASE): dropout at this rate on the input of each of D's hidden
     # layers while D trains (C·ASE: 0.1); 0 = none (the layers are not even built)
     disc_dropout: float = 0.0
+    # the first k dimensions of the newest frame's progress encoding φ also given to D beside z,
+    # outside the gradient penalty (0 = φ only added to the state, the paper's s + φ; needs
+    # skills.progress_space=normalized; docs/EXPERIMENTS.md, "A stage condition for the discriminator")
+    disc_stage_inputs: int = 0
     activation: Activation = "relu"  # hidden-layer nonlinearity of all three networks
     log_std: float = -2.9  # CALM: fixed exploration noise
     learn_log_std: bool = False  # train the exploration noise (CALM: fixed)
@@ -110,6 +114,11 @@ class DiscriminatorTrainConfig:
     # the clips' own PD targets change by r ≈ 1e-4-4e-3 per step (cost ≈ 0 at 10); the cpu-ss12 policies'
     # sampled actions by r ≈ 0.05 (exploration noise 2σ² ≈ 0.02 of it), where 10 costs 39% of the weight
     action_rate_scale: float = 10.0
+    # the share of the mismatched negatives that keep their clip and its center u but carry the
+    # progress encoding of another stage (the clip time moved by half the clip), so D learns to read
+    # the stage as it reads z (0 = every mismatch another clip's z, the paper's; not the paper's;
+    # docs/EXPERIMENTS.md, "A stage condition for the discriminator")
+    stage_mismatch_share: float = 0.0
     # samples before the foot-slip and action-rate costs are paid (0 = from the first rollout): a policy
     # that cannot stand yet learns to fall sooner when each step costs, and the chatter the cost is for
     # comes only with balance (docs/EXPERIMENTS.md, "A smooth-actions cost once the policy stands")
@@ -196,5 +205,16 @@ class UniMaxConfig:
         for key in ("tracking_weight", "travel_weight"):
             if getattr(self.disc, key) > 0.0 and self.method != "unimax":
                 raise ConfigError(f"disc.{key} needs method=unimax (it rewards center-conditioned environments), got method={self.method}")
+        if not 0.0 <= self.disc.stage_mismatch_share <= 1.0:
+            raise ConfigError(f"disc.stage_mismatch_share must be in [0, 1], got {self.disc.stage_mismatch_share}")
+        if self.networks.disc_stage_inputs < 0:
+            raise ConfigError(f"networks.disc_stage_inputs must be >= 0, got {self.networks.disc_stage_inputs}")
+        staged = self.disc.stage_mismatch_share > 0.0 or self.networks.disc_stage_inputs > 0
+        if staged and (self.method != "unimax" or not self.skills.progress_encoding or self.skills.progress_space != "normalized"):
+            raise ConfigError(
+                "disc.stage_mismatch_share and networks.disc_stage_inputs need method=unimax with skills.progress_encoding "
+                f"and skills.progress_space=normalized, got method={self.method}, progress_encoding={self.skills.progress_encoding}, "
+                f"progress_space={self.skills.progress_space}"
+            )
         if not 0.0 <= self.networks.disc_dropout < 1.0:
             raise ConfigError(f"networks.disc_dropout must be in [0, 1), got {self.networks.disc_dropout}")

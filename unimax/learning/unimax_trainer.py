@@ -123,7 +123,7 @@ class UniMaxTrainer:
         elif cfg.method == "case":
             self.source = CaseSkills(cfg.case, self.lib, character, n, self.frames, self.env.dt, self.env.disc_obs_size)
         else:
-            self.source = ClusterSkills(self.artifact, self.lib, character, cfg.skills, self.frames, self.env.dt)
+            self.source = ClusterSkills(self.artifact, self.lib, character, cfg.skills, self.frames, self.env.dt, cfg.disc.stage_mismatch_share)
             self.skills = self.source.sampler
         e, e_disc = self.source.latent_dim, self.source.disc_latent_dim
 
@@ -135,7 +135,7 @@ class UniMaxTrainer:
         self.progress_normalized = self.source.progress_normalized
         self.disc = ConditionalDiscriminator(
             self.env.disc_obs_size, e_disc, num_frames=self.frames, hidden=net.disc_hidden, activation=net.activation, progress_input=self.progress_normalized,
-            latent_scale=latent_scale_for(net.latent_scale, e_disc), dropout=net.disc_dropout,
+            latent_scale=latent_scale_for(net.latent_scale, e_disc), dropout=net.disc_dropout, stage_inputs=net.disc_stage_inputs,
         )
         self.disc_optimizer = torch.optim.Adam(self.disc.parameters(), lr=cfg.disc.learning_rate)
         disc_dim = self.disc.sample_dim
