@@ -348,3 +348,13 @@ def test_train_task_smoke_two_iterations_resume_and_evaluate(tmp_path, tiny_llc)
     assert "skipped" in metrics["style"]  # the tiny controller names no encoder
     assert (report / "rollouts.mp4").stat().st_size > 0 and (report / "rollouts.png").stat().st_size > 0
     assert "success rate" in (report / "report.md").read_text()
+
+
+def test_the_task_trainer_refuses_correlated_noise_by_name():
+    """ppo.noise_correlation is the low-level trainer's (unimax/learning/exploration.py): refused before the controller is read."""
+    from unimax.tasks.config import TaskTrainConfig
+    from unimax.tasks.trainer import TaskTrainer
+    from unimax.learning.ppo import PPOConfig
+
+    with pytest.raises(ValueError, match="ppo.noise_correlation is 0.9"):
+        TaskTrainer(TaskTrainConfig(llc="no/such/checkpoint", ppo=PPOConfig(noise_correlation=0.9)))

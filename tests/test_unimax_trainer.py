@@ -148,7 +148,11 @@ def test_dataset_mean_init_targets_the_mean_pose(builtin_encoder, tmp_path):
 LOG_STD_ANNEAL = ["ppo.anneal_log_std_to=-2.9", "ppo.anneal_log_std_from_samples=64", "ppo.anneal_log_std_over_samples=128"]
 
 
-@pytest.mark.parametrize("extra", [[], LOG_STD_ANNEAL, ["disc.stage_mismatch_share=0.5", "networks.disc_stage_inputs=16"]], ids=["default", "log_std_anneal", "staged"])
+@pytest.mark.parametrize(
+    "extra",
+    [[], LOG_STD_ANNEAL, ["disc.stage_mismatch_share=0.5", "networks.disc_stage_inputs=16"], ["ppo.noise_correlation=0.9"]],
+    ids=["default", "log_std_anneal", "staged", "correlated_noise"],
+)
 def test_resume_is_exact(builtin_encoder, tmp_path, extra):
     """Four iterations straight == two, checkpoint, a fresh process state, two more."""
     straight = UniMaxTrainer(_config(builtin_encoder, tmp_path / "a", *extra), quiet=True)
@@ -177,6 +181,52 @@ def test_the_log_std_anneal_sets_the_rollouts_noise(builtin_encoder, tmp_path):
     assert stds[0] == pytest.approx(float(torch.tensor(-1.6).exp()), rel=1e-6)
     assert stds[0] > stds[1] > stds[2] > stds[3] == pytest.approx(float(torch.tensor(-2.9).exp()), rel=1e-6)
     assert torch.equal(trainer.policy.log_std, torch.full_like(trainer.policy.log_std, -2.9))
+
+
+def _standardized_noise(trainer: UniMaxTrainer) -> tuple[torch.Tensor, torch.Tensor]:
+    """The rollout's (actions - means) / sigma (T, N, A) and whether step t ended its episode (T, N)."""
+    buf = trainer.buffer
+    return (buf.actions - buf.means) / trainer.policy.log_std.detach().exp(), buf.dones.bool()
+
+
+@pytest.mark.parametrize("beta", [0.0, 0.9])
+def test_the_rollouts_noise_correlates_within_episodes_as_configured(builtin_encoder, tmp_path, beta):
+    """ppo.noise_correlation = beta: consecutive steps' standardized noise correlates by beta within an
+    episode, not across its end; the stored log-probabilities are the policy's Gaussian's."""
+    trainer = UniMaxTrainer(_config(builtin_encoder, tmp_path, "env.num_envs=32", "horizon=16", f"ppo.noise_correlation={beta}"), quiet=True)
+    trainer.collect()
+    eps, done = _standardized_noise(trainer)
+    same_episode = ~done[:-1]
+    a, b = eps[:-1][same_episode].flatten(), eps[1:][same_episode].flatten()  # ~450 x 31 pairs
+    assert float(torch.corrcoef(torch.stack([a, b]))[0, 1]) == pytest.approx(beta, abs=0.05)
+    if int(done[:-1].sum()) >= 8:  # episodes end in a fresh draw
+        a, b = eps[:-1][done[:-1]].flatten(), eps[1:][done[:-1]].flatten()
+        assert abs(float(torch.corrcoef(torch.stack([a, b]))[0, 1])) < 0.3
+    buf = trainer.buffer
+    expected = torch.distributions.Normal(buf.means, trainer.policy.log_std.detach().exp()).log_prob(buf.actions).sum(-1)
+    torch.testing.assert_close(buf.log_probs, expected)
+
+
+def test_sampled_evaluation_draws_the_noise_the_policy_trained_with(builtin_encoder, tmp_path):
+    """A checkpoint trained with correlated noise acts with it when evaluated with sampled actions,
+    afresh at each rollout's start; deterministic evaluation has no noise."""
+    from unimax.eval.loading import CheckpointPolicy
+    from unimax.eval.rollout import SkillClock
+
+    trainer = UniMaxTrainer(_config(builtin_encoder, tmp_path, "ppo.noise_correlation=0.9"), quiet=True)
+    state = trainer.state_dict()
+    policy = CheckpointPolicy(state, trainer.character, deterministic=False)
+    n = 256
+    obs, z = trainer.env.obs[:1].expand(n, -1), trainer.z[:1].expand(n, -1)
+    clock = SkillClock(torch.zeros(n, dtype=torch.float64), torch.zeros(n, dtype=torch.float64), torch.zeros(n, dtype=torch.bool))
+    policy.begin_rollout(n)
+    first, second = policy(obs, z, clock), policy(obs, z, clock)
+    policy.begin_rollout(n)
+    third = policy(obs, z, clock)
+    mean = CheckpointPolicy(state, trainer.character, deterministic=True)(obs, z, clock)
+    corr = lambda a, b: float(torch.corrcoef(torch.stack([(a - mean).flatten(), (b - mean).flatten()]))[0, 1])  # noqa: E731
+    assert corr(first, second) == pytest.approx(0.9, abs=0.03)
+    assert abs(corr(second, third)) < 0.05
 
 
 STAGED = ["disc.stage_mismatch_share=1.0", "networks.disc_stage_inputs=16"]

@@ -22,6 +22,7 @@ from unimax.character import load_character
 from unimax.envs.config import trained_env_settings
 from unimax.eval.config import EvalConfig
 from unimax.learning.checkpoint import read_trainer_checkpoint, trainer_checkpoint_file
+from unimax.learning.exploration import CorrelatedNoise
 from unimax.learning.unimax_config import METHOD_NAMES
 from unimax.eval.rollout import SkillClock
 from unimax.eval.subjects import REFERENCE_SUBJECTS, PolicySubject, SkillSpace, Subject, reference_subject
@@ -160,6 +161,15 @@ class CheckpointPolicy:
         self.progress_normalized = cfg["skills"]["progress_space"] == "normalized"
         self.deterministic = deterministic
         self.generator = torch.Generator().manual_seed(int(seed))
+        # sampled actions draw the noise the policy trained with (unimax/learning/exploration.py)
+        self.noise_correlation = float(cfg.get("ppo", {}).get("noise_correlation", 0.0))
+        self.num_actions = character.num_dofs
+        self.noise: CorrelatedNoise | None = None
+
+    def begin_rollout(self, n: int) -> None:
+        """A new rollout of ``n`` characters: correlated noise starts afresh (i.i.d. noise keeps no state)."""
+        if self.noise_correlation > 0:
+            self.noise = CorrelatedNoise(n, self.num_actions, self.noise_correlation)
 
     @torch.no_grad()
     def __call__(self, obs: Tensor, z: Tensor, clock: SkillClock) -> Tensor:
@@ -171,7 +181,12 @@ class CheckpointPolicy:
             return progress_embedded_state(s, clock.time.clamp(min=0.0), clock.duration, clock.use_progress, self.stage_length)
 
         x = embed(self.net.preprocess(obs, update=False)) if self.progress_normalized else self.net.preprocess(embed(obs), update=False)
-        return self.net.act(x, z, deterministic=self.deterministic, generator=self.generator).actions.clamp(-1.0, 1.0)
+        noise = None
+        if self.noise_correlation > 0 and not self.deterministic:
+            if self.noise is None or self.noise.eps.shape[0] != obs.shape[0]:
+                self.begin_rollout(obs.shape[0])
+            noise = self.noise.next(self.generator)
+        return self.net.act(x, z, deterministic=self.deterministic, generator=self.generator, noise=noise).actions.clamp(-1.0, 1.0)
 
 
 def load_subject(spec: str, motion_lib, space: SkillSpace, cfg: EvalConfig) -> Subject:

@@ -48,7 +48,10 @@ class SkillClock:
 
 @runtime_checkable
 class Policy(Protocol):
-    """A low-level controller: ``(obs (N, O), z (N, d), clock) -> actions (N, A)`` in [-1, 1]."""
+    """A low-level controller: ``(obs (N, O), z (N, d), clock) -> actions (N, A)`` in [-1, 1].
+
+    One that keeps state across steps (correlated exploration noise) may also define
+    ``begin_rollout(n)``, which :func:`rollout` calls before each rollout's first step."""
 
     def __call__(self, obs: Tensor, z: Tensor, clock: SkillClock) -> Tensor: ...
 
@@ -225,6 +228,9 @@ def rollout(
     failed = torch.zeros(n, steps, dtype=torch.bool)
     fallen = torch.zeros(n, steps, dtype=torch.bool)
     zz = z.to(torch.float32)
+    begin = getattr(policy, "begin_rollout", None)
+    if begin is not None:
+        begin(n)
     for t in range(steps):
         clock = skill_clock(start, durations, t * env.dt, progress)
         action = policy(obs, zz, clock)

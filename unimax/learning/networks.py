@@ -173,15 +173,20 @@ class ActorCritic(nn.Module):
         z: torch.Tensor | None = None,
         deterministic: bool = False,
         generator: torch.Generator | None = None,
+        noise: torch.Tensor | None = None,
     ) -> ActionSample:
-        """Sample (or take the mean of) the policy on preprocessed ``obs``; also returns V."""
+        """Sample (or take the mean of) the policy on preprocessed ``obs``; also returns V.
+
+        ``noise``: the unit-normal draw to act with (e.g. :class:`~unimax.learning.exploration.CorrelatedNoise`);
+        default, a fresh one from ``generator``."""
         mean = self.action_mean(obs, z)
         std = self.log_std.exp().expand_as(mean)
         if deterministic:
             actions = mean
         else:
-            noise = torch.randn(mean.shape, generator=generator, device=mean.device, dtype=mean.dtype)
-            actions = mean + std * noise
+            if noise is None:
+                noise = torch.randn(mean.shape, generator=generator, device=mean.device, dtype=mean.dtype)
+            actions = mean + std * noise.to(mean.dtype)
         log_probs = torch.distributions.Normal(mean, std).log_prob(actions).sum(-1)
         return ActionSample(actions=actions, log_probs=log_probs, values=self.value(obs, z), means=mean)
 

@@ -302,6 +302,9 @@ class PPOConfig:
     anneal_log_std_to: float | None = None
     anneal_log_std_from_samples: int = 0  # transitions (every process's) at which the anneal starts
     anneal_log_std_over_samples: int = 0  # transitions it takes (0: at once)
+    # the exploration noise as an AR(1) process per environment and action, each step's noise still
+    # N(0, sigma^2) (unimax/learning/exploration.py); 0: i.i.d. noise, as PPO has it
+    noise_correlation: float = 0.0
     gamma: float = 0.99  # discount factor
     lam: float = 0.95  # GAE lambda
     num_epochs: int = 10  # passes over each rollout per iteration
@@ -324,6 +327,8 @@ class PPOConfig:
             raise ValueError(f"ppo.late_learning_rate must be positive (or null for none), got {self.late_learning_rate}")
         if self.late_after_samples < 0:
             raise ValueError(f"ppo.late_after_samples must be >= 0, got {self.late_after_samples}")
+        if not 0.0 <= self.noise_correlation < 1.0:
+            raise ValueError(f"ppo.noise_correlation must be in [0, 1), got {self.noise_correlation}")
         if self.anneal_log_std_from_samples < 0 or self.anneal_log_std_over_samples < 0:
             raise ValueError(
                 "ppo.anneal_log_std_from_samples and ppo.anneal_log_std_over_samples must be >= 0, got "

@@ -31,6 +31,7 @@ from unimax.encoder.artifact import load_encoder_artifact
 from unimax.envs.character_env import CharacterEnv
 from unimax.learning import distributed as dist_utils
 from unimax.learning.checkpoint import read_trainer_checkpoint, restore_rng_state, rng_state, save_checkpoint, seed_everything, trainer_identity
+from unimax.learning.exploration import CorrelatedNoise
 from unimax.learning.discriminator import ConditionalDiscriminator, PolicySampleReplay, discriminator_loss, judging, style_reward
 from unimax.learning.networks import ActorCritic, latent_scale_for
 from unimax.learning.ppo import PPO, RolloutBuffer
@@ -165,6 +166,8 @@ class UniMaxTrainer:
         self.stats = EpisodeStats(self.lib.num_clips)
         self.source_stats: dict[str, float] = {}  # what the skill source logged of the last rollout's rewards
         self.episode_steps = torch.zeros(n, dtype=torch.long)
+        # None: i.i.d. noise drawn inside act(), so runs without the option draw exactly as before
+        self.noise = CorrelatedNoise(n, self.env.num_actions, cfg.ppo.noise_correlation) if cfg.ppo.noise_correlation > 0 else None
 
     @property
     def samples_per_iteration(self) -> int:
@@ -193,7 +196,8 @@ class UniMaxTrainer:
         for _ in range(self.cfg.horizon):
             z, use_center = self.z, self.use_center
             x = self._policy_input(obs, env.motion_times, env.clip_ids, use_center, update=update_normalizer)
-            sample = self.policy.act(x, z, generator=self.generator)
+            noise = None if self.noise is None else self.noise.next(self.generator)
+            sample = self.policy.act(x, z, generator=self.generator, noise=noise)
             t_env = time.perf_counter()
             obs, _, terminated, truncated, info = env.step(sample.actions)
             self._env_seconds += time.perf_counter() - t_env
@@ -215,6 +219,8 @@ class UniMaxTrainer:
                 ids = done.nonzero().squeeze(1)
                 self.stats.add_episodes(clips[ids], self.episode_steps[ids])
                 self.episode_steps[ids] = 0
+                if self.noise is not None:
+                    self.noise.restart(ids)
             redrawn = self.source.redraw(done, env.clip_ids, self.generator)
             if redrawn is not None:
                 ids, new_z, new_center = redrawn
@@ -400,6 +406,7 @@ class UniMaxTrainer:
             "z": self.z.clone(),
             "use_center": self.use_center.clone(),
             "episode_steps": self.episode_steps.clone(),
+            **({} if self.noise is None else {"exploration_noise": self.noise.state_dict()}),
             "rng": rng_state({"trainer": self.generator, "env": self.env.generator}),
             **self.source.checkpoint_state(),
         }
@@ -417,6 +424,8 @@ class UniMaxTrainer:
         self.replay.load_state_dict(state["replay"])
         self.env.load_state_dict(state["env"])
         self.z, self.use_center, self.episode_steps = state["z"].clone(), state["use_center"].clone(), state["episode_steps"].clone()
+        if self.noise is not None and "exploration_noise" in state:  # absent: turned on at this resume, every episode's noise starts fresh
+            self.noise.load_state_dict(state["exploration_noise"], source)
         self.source.load_checkpoint_state(state)
         restore_rng_state(state["rng"], {"trainer": self.generator, "env": self.env.generator})
 
