@@ -12,6 +12,10 @@ so every eps_t is N(0, I) (the first of an episode is a fresh draw) and an actio
 mean + sigma * eps_t has the policy's own Gaussian as its marginal: PPO's log-probabilities and
 ratios stay those of N(mean, sigma^2). beta = 0 is the usual i.i.d. noise; the correlation time
 is -1 / ln(beta) control steps (beta = 0.9: ~9.5 steps, 0.32 s at 30 Hz).
+
+Hollenstein, Martius and Piater ("Colored Noise in PPO", arXiv 2312.11091) found temporally
+correlated noise better than white noise for PPO, more so with many parallel environments; they
+draw 1/f^b colored noise over a whole episode, where AR(1) needs only the last step's state.
 """
 
 from __future__ import annotations
