@@ -303,7 +303,9 @@ class PPOConfig:
     anneal_log_std_from_samples: int = 0  # transitions (every process's) at which the anneal starts
     anneal_log_std_over_samples: int = 0  # transitions it takes (0: at once)
     # the exploration noise as an AR(1) process per environment and action, each step's noise still
-    # N(0, sigma^2) (unimax/learning/exploration.py); 0: i.i.d. noise, as PPO has it
+    # N(0, sigma^2) (unimax/learning/exploration.py); 0: i.i.d. noise, as PPO has it. At 0.9 from the
+    # start the character had not learned to stand by 16M samples (docs/EXPERIMENTS.md, "Exploration
+    # noise correlated in time")
     noise_correlation: float = 0.0
     gamma: float = 0.99  # discount factor
     lam: float = 0.95  # GAE lambda
