@@ -350,11 +350,10 @@ def test_train_task_smoke_two_iterations_resume_and_evaluate(tmp_path, tiny_llc)
     assert "success rate" in (report / "report.md").read_text()
 
 
-def test_the_task_trainer_refuses_correlated_noise_by_name():
-    """ppo.noise_correlation is the low-level trainer's (unimax/learning/exploration.py): refused before the controller is read."""
+def test_the_task_config_refuses_correlated_noise_by_name():
+    """ppo.noise_correlation is the low-level trainer's (unimax/learning/exploration.py): refused at config load."""
+    from unimax.config import ConfigError, load_config
     from unimax.tasks.config import TaskTrainConfig
-    from unimax.tasks.trainer import TaskTrainer
-    from unimax.learning.ppo import PPOConfig
 
-    with pytest.raises(ValueError, match="ppo.noise_correlation is 0.9"):
-        TaskTrainer(TaskTrainConfig(llc="no/such/checkpoint", ppo=PPOConfig(noise_correlation=0.9)))
+    with pytest.raises(ConfigError, match="ppo.noise_correlation is 0.9"):
+        load_config(TaskTrainConfig, "cpu-task", ["ppo.noise_correlation=0.9"])

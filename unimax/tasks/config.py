@@ -145,6 +145,11 @@ class TaskTrainConfig:
                 raise ConfigError(f"{key} must be >= 1, got {getattr(self, key)}")
         if self.time_limit_minutes < 0:
             raise ConfigError(f"time_limit_minutes must be >= 0 (0: no limit), got {self.time_limit_minutes}")
+        if self.ppo.noise_correlation:
+            raise ConfigError(
+                f"ppo.noise_correlation is {self.ppo.noise_correlation}: correlated noise is the low-level trainer's (unimax train); "
+                "the task trainer draws i.i.d. noise (set it to 0)"
+            )
 
 
 @dataclass

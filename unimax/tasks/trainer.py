@@ -85,8 +85,6 @@ def compose_task_reward(terms: dict[str, Tensor], task_name: str, cfg, z: Tensor
 
 class TaskTrainer:
     def __init__(self, cfg: TaskTrainConfig, quiet: bool = False) -> None:
-        if cfg.ppo.noise_correlation:
-            raise ValueError(f"ppo.noise_correlation is {cfg.ppo.noise_correlation}: correlated noise is the low-level trainer's (unimax train); the task trainer draws i.i.d. noise (set it to 0)")
         self.llc_state = controller_state(cfg.llc)
         cfg, adopted = adopt_controller_settings(cfg, self.llc_state, cfg.llc)
         self.cfg, self.quiet = cfg, quiet
