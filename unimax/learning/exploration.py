@@ -48,8 +48,7 @@ class CorrelatedNoise:
 
     def restart(self, ids: Tensor) -> None:
         """Environments ``ids`` begin new episodes: their next noise is independent of the episode before."""
-        self.restarting = self.restarting.clone()
-        self.restarting[ids] = True
+        self.restarting[ids] = True  # next() replaces the mask, so nothing else holds this one
 
     def state_dict(self) -> dict[str, Tensor]:
         return {"eps": self.eps.clone(), "restarting": self.restarting.clone()}
