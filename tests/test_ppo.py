@@ -97,6 +97,13 @@ def test_mini_batches_cover_every_transition_once_and_carry_extras():
     assert sorted(seen) == sorted(float(i * 10 + j) for i in range(t) for j in range(n))
     with pytest.raises(ValueError, match="equal mini-batches"):
         next(buf.mini_batches(5))
+    # only the named extras are sliced, from the same shuffle (so a run draws exactly as before)
+    lean = list(buf.mini_batches(4, torch.Generator().manual_seed(0), extras=()))
+    full = list(buf.mini_batches(4, torch.Generator().manual_seed(0)))
+    assert all(mb.extras == {} and torch.equal(mb.obs, f.obs) for mb, f in zip(lean, full))
+    assert set(next(buf.mini_batches(4, extras=("disc",))).extras) == {"disc"}
+    with pytest.raises(ValueError, match="no extras \\['frame'\\]"):
+        next(buf.mini_batches(4, extras=("frame",)))
 
 
 # -- losses ---------------------------------------------------------------------------

@@ -16,7 +16,7 @@ bootstraps from V of the final observation, the one seen *before* the environmen
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Iterator, Literal, Protocol
+from typing import Any, Collection, Iterator, Literal, Protocol
 
 import torch
 from torch import nn
@@ -247,8 +247,14 @@ class RolloutBuffer:
         self.advantages, self.returns = compute_gae(self.rewards, self.values, next_values, self.dones, gamma, lam)
         self.ready = True
 
-    def mini_batches(self, num_mini_batches: int, generator: torch.Generator | None = None) -> Iterator[MiniBatch]:
-        """Shuffle the T·N transitions once and yield ``num_mini_batches`` equal slices."""
+    def mini_batches(
+        self, num_mini_batches: int, generator: torch.Generator | None = None, extras: Collection[str] | None = None
+    ) -> Iterator[MiniBatch]:
+        """Shuffle the T·N transitions once and yield ``num_mini_batches`` equal slices.
+
+        ``extras`` names the extra fields the slices carry (None: all). PPO's own losses read
+        none, and gathering the wide discriminator samples for every mini-batch costs memory
+        traffic on the CPU for nothing unless a latent model reads them."""
         if not self.ready:
             raise RuntimeError("call compute_returns() before drawing mini-batches")
         total = self.num_steps * self.num_envs
@@ -270,7 +276,9 @@ class RolloutBuffer:
             "returns": flat(self.returns),
         }
         latents = flat(self.latents) if self.latents is not None else None
-        extras = {k: flat(v) for k, v in self.extras.items()}
+        if extras is not None and not set(extras) <= set(self.extras):
+            raise ValueError(f"no extras {sorted(set(extras) - set(self.extras))} in this buffer; it has {sorted(self.extras)}")
+        extras = {k: flat(v) for k, v in self.extras.items() if extras is None or k in extras}
         for j in range(num_mini_batches):
             idx = perm[j * size : (j + 1) * size]
             yield MiniBatch(
@@ -346,6 +354,7 @@ class LatentModel(Protocol):
     and steps its ``optimizer`` beside the policy's."""
 
     optimizer: torch.optim.Optimizer
+    extras: tuple[str, ...]  # the buffer's extra fields its latents() and loss() read from a mini-batch
 
     def latents(self, mb: MiniBatch) -> torch.Tensor: ...
 
@@ -414,7 +423,7 @@ class PPO:
         count = 0
         stop = False
         for _ in range(cfg.num_epochs):
-            for mb in buffer.mini_batches(cfg.num_mini_batches, generator):
+            for mb in buffer.mini_batches(cfg.num_mini_batches, generator, extras=() if latent_model is None else latent_model.extras):
                 latents = mb.latents if latent_model is None else latent_model.latents(mb)
                 ev = policy.evaluate(mb.obs, mb.actions, latents)
                 pl = policy_loss(ev.log_probs, mb.log_probs, mb.advantages, cfg.clip)

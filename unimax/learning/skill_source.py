@@ -333,6 +333,7 @@ class _EncoderUpdate:
     def __init__(self, skills: CalmSkills, table: Tensor, generator: torch.Generator) -> None:
         self.skills, self.table, self.generator = skills, table, generator
         self.optimizer = skills.optimizer
+        self.extras = ("calm_window",)
 
     def latents(self, mb: MiniBatch) -> Tensor:
         rows = mb.extras["calm_window"].squeeze(1).round().long()
@@ -452,6 +453,7 @@ class _CaseUpdate:
     def __init__(self, skills: CaseSkills, policy: ActorCritic, generator: torch.Generator) -> None:
         self.skills, self.policy, self.generator = skills, policy, generator
         self.optimizer = skills.optimizer
+        self.extras = ("disc_obs",)
 
     def latents(self, mb: MiniBatch) -> Tensor:
         return mb.latents
