@@ -9,6 +9,11 @@ policy, style rewards, PPO and discriminator updates), with where the trainer's 
 Then the samples per hour of the last preset against the first, and ``ratio: X`` last
 (trainer / simulation of the last preset).
 
+The measurements run in ``--rounds`` interleaved rounds (every preset's (a) then (b), then the
+next round) and each figure is the median over rounds: a shared machine's speed drifts by
+±15% from one iteration to the next, and measuring (a) once before (b) let that drift into
+the ratio.
+
 Data: the ``ss12`` Sword&Shield subset when ``--motions``/``--encoder`` are given (see
 unimax/presets/cpu-ss12.yaml), else the built-in clips with a quickly trained encoder.
 """
@@ -16,6 +21,7 @@ unimax/presets/cpu-ss12.yaml), else the built-in clips with a quickly trained en
 from __future__ import annotations
 
 import argparse
+import statistics
 import tempfile
 import time
 
@@ -24,6 +30,7 @@ import torch
 from unimax.config import load_config
 from unimax.learning.unimax_config import UniMaxConfig
 from unimax.learning.unimax_trainer import UniMaxTrainer
+from unimax.torch_threads import torch_threads
 
 
 def sim_only(trainer: UniMaxTrainer, steps: int) -> float:
@@ -37,9 +44,10 @@ def sim_only(trainer: UniMaxTrainer, steps: int) -> float:
     return steps * env.num_envs / (time.perf_counter() - t0)
 
 
-def trainer_rate(trainer: UniMaxTrainer, iterations: int) -> tuple[float, dict[str, float]]:
+def trainer_rate(trainer: UniMaxTrainer, iterations: int, warm_up: bool = True) -> tuple[float, dict[str, float]]:
     """Samples/s of whole iterations, and each section's share of their time."""
-    trainer.iterate()  # warm-up
+    if warm_up:
+        trainer.iterate()
     shares: dict[str, float] = {}
     t0 = time.perf_counter()
     for _ in range(iterations):
@@ -73,28 +81,40 @@ def main() -> None:
     p.add_argument("--encoder", default="", help="its stage-1 artifact (default: trained here on the built-in clips)")
     p.add_argument("--iterations", type=int, default=3)
     p.add_argument("--sim-steps", type=int, default=32)
+    p.add_argument("--rounds", type=int, default=3, help="interleaved measurement rounds; each figure is their median")
     args = p.parse_args()
     if bool(args.motions) != bool(args.encoder):
         p.error("give --motions and --encoder together (or neither, for the built-in clips)")
     encoder = args.encoder or builtin_encoder(tempfile.mkdtemp(prefix="unimax_bench_encoder_"))
-    rates: dict[str, float] = {}
-    ratio = float("nan")
+    trainers: dict[str, UniMaxTrainer] = {}
     for i, preset in enumerate(args.presets):
-        out = tempfile.mkdtemp(prefix="unimax_bench_run_")
-        overrides = [f"motions={args.motions}", f"encoder={encoder}", f"out={out}"]
+        overrides = [f"motions={args.motions}", f"encoder={encoder}", f"out={tempfile.mkdtemp(prefix='unimax_bench_run_')}"]
         if i > 0:
             overrides.append(f"env.num_envs={args.envs}")
         name, _, extra = preset.partition(":")
-        cfg = load_config(UniMaxConfig, name, overrides + [kv for kv in extra.split(",") if kv])
-        trainer = UniMaxTrainer(cfg, quiet=True)
-        sim = sim_only(trainer, args.sim_steps)
-        rate, shares = trainer_rate(trainer, args.iterations)
+        trainers[preset] = UniMaxTrainer(load_config(UniMaxConfig, name, overrides + [kv for kv in extra.split(",") if kv]), quiet=True)
+    sims: dict[str, list[float]] = {preset: [] for preset in trainers}
+    rounds: dict[str, list[tuple[float, dict[str, float]]]] = {preset: [] for preset in trainers}
+    for r in range(args.rounds):
+        for preset, trainer in trainers.items():
+            with torch_threads(trainer.cfg.torch_threads):  # process-wide: each trainer set it when built
+                sims[preset].append(sim_only(trainer, args.sim_steps))
+                rounds[preset].append(trainer_rate(trainer, args.iterations, warm_up=r == 0))
+            rate = rounds[preset][-1][0]
+            print(f"  round {r + 1}/{args.rounds} {preset}: simulation only {sims[preset][-1]:7.0f} | trainer {rate:7.0f} samples/s | ratio {rate / sims[preset][-1]:.3f}", flush=True)
+    rates: dict[str, float] = {}
+    ratio = float("nan")
+    for preset, trainer in trainers.items():
+        cfg = trainer.cfg
+        sim, rate = statistics.median(sims[preset]), statistics.median(rate for rate, _ in rounds[preset])
+        ratio = statistics.median(rate / sim_rate for (rate, _), sim_rate in zip(rounds[preset], sims[preset]))
+        shares = {k: statistics.median(sh[k] for _, sh in rounds[preset]) for k in rounds[preset][0][1]}
         trainer.env.close()
-        rates[preset], ratio = rate, rate / sim
+        rates[preset] = rate
         sections = ", ".join(f"{k} {v:.0%}" for k, v in shares.items())
         print(
             f"{preset:>10} ({cfg.env.num_envs} envs, actor {cfg.networks.actor_hidden}, {cfg.ppo.num_epochs} PPO epochs): simulation only "
-            f"{sim:7.0f} samples/s | trainer {rate:7.0f} samples/s ({rate * 3600 / 1e6:.1f}M/h) | time: {sections} | ratio {ratio:.3f}",
+            f"{sim:7.0f} samples/s | trainer {rate:7.0f} samples/s ({rate * 3600 / 1e6:.1f}M/h) | time: {sections} | ratio {ratio:.3f} (median of {args.rounds} rounds)",
             flush=True,
         )
     first, last = args.presets[0], args.presets[-1]
