@@ -93,22 +93,25 @@ def main() -> None:
             overrides.append(f"env.num_envs={args.envs}")
         name, _, extra = preset.partition(":")
         trainers[preset] = UniMaxTrainer(load_config(UniMaxConfig, name, overrides + [kv for kv in extra.split(",") if kv]), quiet=True)
-    sims: dict[str, list[float]] = {preset: [] for preset in trainers}
-    rounds: dict[str, list[tuple[float, dict[str, float]]]] = {preset: [] for preset in trainers}
+    sims: dict[str, list[float]] = {preset: [] for preset in trainers}  # per round
+    trains: dict[str, list[float]] = {preset: [] for preset in trainers}
+    shares_per_round: dict[str, list[dict[str, float]]] = {preset: [] for preset in trainers}
     for r in range(args.rounds):
         for preset, trainer in trainers.items():
             with torch_threads(trainer.cfg.torch_threads):  # process-wide: each trainer set it when built
-                sims[preset].append(sim_only(trainer, args.sim_steps))
-                rounds[preset].append(trainer_rate(trainer, args.iterations, warm_up=r == 0))
-            rate = rounds[preset][-1][0]
-            print(f"  round {r + 1}/{args.rounds} {preset}: simulation only {sims[preset][-1]:7.0f} | trainer {rate:7.0f} samples/s | ratio {rate / sims[preset][-1]:.3f}", flush=True)
+                sim = sim_only(trainer, args.sim_steps)
+                rate, shares = trainer_rate(trainer, args.iterations, warm_up=r == 0)
+            sims[preset].append(sim)
+            trains[preset].append(rate)
+            shares_per_round[preset].append(shares)
+            print(f"  round {r + 1}/{args.rounds} {preset}: simulation only {sim:7.0f} | trainer {rate:7.0f} samples/s | ratio {rate / sim:.3f}", flush=True)
     rates: dict[str, float] = {}
     ratio = float("nan")
     for preset, trainer in trainers.items():
         cfg = trainer.cfg
-        sim, rate = statistics.median(sims[preset]), statistics.median(rate for rate, _ in rounds[preset])
-        ratio = statistics.median(rate / sim_rate for (rate, _), sim_rate in zip(rounds[preset], sims[preset]))
-        shares = {k: statistics.median(sh[k] for _, sh in rounds[preset]) for k in rounds[preset][0][1]}
+        sim, rate = statistics.median(sims[preset]), statistics.median(trains[preset])
+        ratio = statistics.median(t / s for t, s in zip(trains[preset], sims[preset]))
+        shares = {k: statistics.median(sh[k] for sh in shares_per_round[preset]) for k in shares_per_round[preset][0]}
         trainer.env.close()
         rates[preset] = rate
         sections = ", ".join(f"{k} {v:.0%}" for k, v in shares.items())

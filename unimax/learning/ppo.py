@@ -278,13 +278,13 @@ class RolloutBuffer:
         latents = flat(self.latents) if self.latents is not None else None
         if extras is not None and not set(extras) <= set(self.extras):
             raise ValueError(f"no extras {sorted(set(extras) - set(self.extras))} in this buffer; it has {sorted(self.extras)}")
-        extras = {k: flat(v) for k, v in self.extras.items() if extras is None or k in extras}
+        sliced = {k: flat(v) for k, v in self.extras.items() if extras is None or k in extras}
         for j in range(num_mini_batches):
             idx = perm[j * size : (j + 1) * size]
             yield MiniBatch(
                 **{k: v[idx] for k, v in fields.items()},
                 latents=None if latents is None else latents[idx],
-                extras={k: v[idx] for k, v in extras.items()},
+                extras={k: v[idx] for k, v in sliced.items()},
             )
 
 
