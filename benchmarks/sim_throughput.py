@@ -64,6 +64,21 @@ class RawBatch:
         self.batch.step(nstep=self.substeps)
 
 
+class RandomActions:
+    """One ``env.step`` under fresh uniform actions in [-1, 1] per call; counts the resets it caused
+    (reading them is a host sync, so a timed call ends with its work done on any device)."""
+
+    def __init__(self, env: CharacterEnv, generator: torch.Generator) -> None:
+        self.env, self.generator = env, generator
+        self.actions = torch.empty(env.num_envs, env.num_actions)
+        self.resets = 0
+
+    def __call__(self) -> None:
+        self.actions.uniform_(-1.0, 1.0, generator=self.generator)
+        _, _, terminated, truncated, _ = self.env.step(self.actions)
+        self.resets += int((terminated | truncated).sum())
+
+
 def run_for(step, seconds: float) -> tuple[int, float]:
     """Call ``step`` until ``seconds`` have passed; return (calls, elapsed)."""
     calls = 0
@@ -129,16 +144,7 @@ def main() -> int:
     cfg = CharacterEnvConfig(**cfg, compile_observations=bool(args.compile))
     t0 = time.perf_counter()
     env = CharacterEnv(cfg, motion_lib=motion_lib, character=character)
-    gen = torch.Generator().manual_seed(args.seed)
-    actions = torch.empty(n, env.num_actions)
-    resets = 0
-
-    def env_step() -> None:
-        nonlocal resets
-        actions.uniform_(-1.0, 1.0, generator=gen)
-        _, _, terminated, truncated, _ = env.step(actions)
-        resets += int((terminated | truncated).sum())
-
+    env_step = RandomActions(env, torch.Generator().manual_seed(args.seed))
     for _ in range(3):  # with compile_observations the first calls compile (row counts vary: dynamic shapes)
         env_step()
     print(f"env ready in {time.perf_counter() - t0:.1f} s (compile_observations={bool(args.compile)}, torch threads in step: {cfg.torch_threads})")
@@ -159,7 +165,7 @@ def main() -> int:
     per_1024 = 1024.0 / n
     print(f"raw mujoco.batch: {statistics.median(raw_rates):.0f} samples/s (median of rounds; physics steps/s x{args.substeps})")
     print(f"env step:         {statistics.median(env_rates):.0f} samples/s (median of rounds; incl. observations, "
-          f"discriminator observations, resets: {resets} resets in {env_calls + 3} steps, {env.sim.num_failures} failed simulations)")
+          f"discriminator observations, resets: {env_step.resets} resets in {env_calls + 3} steps, {env.sim.num_failures} failed simulations)")
     print(f"memory per 1024 envs: raw batch {(m1 - m0) * per_1024:.1f} MB, env (batch + buffers) {(m2 - m1) * per_1024:.1f} MB")
     print(f"ratio: {statistics.median(ratios):.3f}")
     return 0

@@ -114,6 +114,7 @@ class UniMaxTrainer:
         elif cfg.encoder:
             self._pending_log_lines.append(f"method={cfg.method} ({METHOD_NAMES[cfg.method]}) needs no stage-1 encoder: encoder={cfg.encoder} is not used")
         self.env = CharacterEnv(dataclasses.replace(cfg.env, seed=cfg.seed), motion_lib=self.lib, character=character)
+        check_trainer_device(self.env.device, cfg.env.backend)
         self.character = character
         n = self.env.num_envs
         self.frames = cfg.env.disc_history
@@ -507,6 +508,18 @@ FIXED_ON_RESUME = (
 METHOD_SECTIONS = ("calm", "case")
 # network settings that do not shape the weights: a run may change them on resume (float32 weights either way)
 CHANGEABLE_ON_RESUME = ("networks.matmul_precision",)
+
+
+def check_trainer_device(env_device: torch.device, backend: str) -> None:
+    """Refuse environments off the CPU: the networks, the rollout buffer, the skill and discriminator
+    sampling and their generator all live on the CPU, and nothing moves them to the environments'
+    device yet, so an MJX run on a GPU would stop at its first policy call with a device mismatch."""
+    if env_device.type != "cpu":
+        raise NotImplementedError(
+            f"env.backend={backend} keeps its environments on {env_device}, and the trainer runs on the CPU only "
+            "(its networks and samplers are not moved to the environments' device yet). On this release train with "
+            "env.backend=mujoco; benchmarks/mjx_throughput.py measures the MJX environments on a GPU"
+        )
 
 
 def config_differences(old: dict[str, Any], new: dict[str, Any], prefix: str = "") -> list[tuple[str, Any, Any]]:
