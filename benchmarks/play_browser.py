@@ -30,7 +30,7 @@ from unimax.apps.browser_check import find_browser, play_in_browser  # noqa: E40
 
 REPO = Path(__file__).resolve().parents[1]
 SS12 = (REPO / "models" / "ss12", REPO / "runs" / "ss12" / "manifest.yaml")
-SS12_SKILLS = ("RL_Avatar_Atk_2xCombo01_Motion", "RL_Avatar_RunRight_Motion", "RL_Avatar_Atk_3xCombo01_Motion")
+SS12_SKILLS = ("RL_Avatar_Atk_2xCombo01_Motion", "RL_Avatar_RunLeft_Motion", "RL_Avatar_Atk_3xCombo01_Motion")
 
 
 def main() -> int:

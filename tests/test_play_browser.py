@@ -30,7 +30,7 @@ from conftest import SHARED_DATA, SS12_MODEL
 
 SWORD_SHIELD = SHARED_DATA / "ase_sword_shield"
 SS12_SKILL = "RL_Avatar_Atk_2xCombo01_Motion"  # the plain key press
-SS12_JUDGED_SKILL = "RL_Avatar_RunRight_Motion"  # pressed from the default pose, labelled by the encoder
+SS12_JUDGED_SKILL = "RL_Avatar_RunLeft_Motion"  # pressed from the default pose, labelled by the encoder (models/ss12 performs it from there: models/README.md)
 BUILTIN_SKILL = "squat"
 
 pytestmark = [pytest.mark.slow, pytest.mark.browser]
