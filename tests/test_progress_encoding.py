@@ -96,3 +96,17 @@ def test_table_lookup_matches_direct_encoding():
     table = ProgressEncodingTable(durations, 0.5)
     direct = progress_embedded_state(states, times, durations[clips], mask, 0.5)
     assert torch.allclose(table.encode(states, times, clips, mask), direct, atol=1e-6)
+
+
+def test_table_lookup_follows_its_inputs_device():
+    """A GPU run's environments hand over times, clip ids and states on their device, while the table is
+    built from the CPU motion library. The meta device stands in for a GPU here: it checks every operand's
+    device without computing, so a table left on the CPU fails as it would on CUDA."""
+    from unimax.learning.progress_encoding import ProgressEncodingTable
+
+    table = ProgressEncodingTable(torch.tensor([1.4, 3.0], dtype=torch.float64), 0.5)
+    meta = torch.device("meta")
+    clips = torch.zeros(8, dtype=torch.long, device=meta)
+    out = table.encode(torch.zeros(8, 5, device=meta), torch.zeros(8, dtype=torch.float64, device=meta), clips, torch.ones(8, dtype=torch.bool, device=meta))
+    assert out.device == meta and out.shape == (8, 5)
+    assert table.table(5).device.type == "cpu"  # the CPU's own copy is still there for CPU callers

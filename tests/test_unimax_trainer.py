@@ -565,10 +565,13 @@ def test_judge_features_reads_every_part_of_a_runs_frames(builtin_encoder, tmp_p
     assert png.stat().st_size > 0 and len((tmp_path / "f" / "features.csv").read_text().splitlines()) == 1 + len(rows)
 
 
-def test_the_trainer_refuses_environments_off_the_cpu_naming_the_backend():
-    """An MJX run on a GPU would otherwise stop at its first policy call with a bare device mismatch."""
+def test_the_trainer_follows_its_environments_off_the_cpu_for_unimax_only():
+    """UniMax's trainer moves its networks and rollouts to the environments' device (MJX on a GPU);
+    the baselines' encoders and windows stay on the CPU, so they are refused there by name."""
     from unimax.learning.unimax_trainer import check_trainer_device
 
-    check_trainer_device(torch.device("cpu"), "mjx")  # MJX on the CPU (the tiny tests) trains
-    with pytest.raises(NotImplementedError, match=r"env.backend=mjx .* on cuda:0, .*env.backend=mujoco"):
-        check_trainer_device(torch.device("cuda", 0), "mjx")
+    for method in ("unimax", "calm", "case"):
+        check_trainer_device(torch.device("cpu"), method)  # MuJoCo, and MJX on the CPU (the tiny tests)
+    check_trainer_device(torch.device("cuda", 0), "unimax")
+    with pytest.raises(NotImplementedError, match=r"method=calm .* on cuda:0: train it with env.backend=mujoco"):
+        check_trainer_device(torch.device("cuda", 0), "calm")

@@ -95,7 +95,7 @@ def global_moments(mean: torch.Tensor, var: torch.Tensor, count: int) -> tuple[t
     """Mean, (biased) variance and count of the union of every process's batch."""
     if world_size() == 1:
         return mean, var, count
-    stats = torch.cat([torch.tensor([float(count)], dtype=torch.float64), count * mean.reshape(-1), count * (var + mean.square()).reshape(-1)])
+    stats = torch.cat([torch.tensor([float(count)], dtype=torch.float64, device=mean.device), count * mean.reshape(-1), count * (var + mean.square()).reshape(-1)])
     dist.all_reduce(stats)
     total = stats[0]
     d = mean.numel()

@@ -48,7 +48,7 @@ class CorrelatedNoise:
 
     def restart(self, ids: Tensor) -> None:
         """Environments ``ids`` begin new episodes: their next noise is independent of the episode before."""
-        self.restarting[ids] = True  # next() replaces the mask, so nothing else holds this one
+        self.restarting[ids.to(self.restarting.device)] = True  # next() replaces the mask, so nothing else holds this one
 
     def state_dict(self) -> dict[str, Tensor]:
         return {"eps": self.eps.clone(), "restarting": self.restarting.clone()}

@@ -187,9 +187,10 @@ class ActorCritic(nn.Module):
         if deterministic:
             actions = mean
         else:
-            if noise is None:
-                noise = torch.randn(mean.shape, generator=generator, device=mean.device, dtype=mean.dtype)
-            actions = mean + std * noise.to(mean.dtype)
+            if noise is None:  # drawn where the generator lives (a GPU run keeps its one generator on the CPU)
+                draw_on = generator.device if generator is not None else mean.device
+                noise = torch.randn(mean.shape, generator=generator, device=draw_on, dtype=mean.dtype)
+            actions = mean + std * noise.to(device=mean.device, dtype=mean.dtype)
         log_probs = torch.distributions.Normal(mean, std).log_prob(actions).sum(-1)
         return ActionSample(actions=actions, log_probs=log_probs, values=self.value(obs, z), means=mean)
 

@@ -432,7 +432,7 @@ class PPO:
                     targets, old_values = vnorm.normalize(targets), vnorm.normalize(old_values)
                 vl = value_loss(ev.values, old_values, targets, cfg.value_clip)
                 entropy = ev.entropy.mean()
-                bl = bound_loss(ev.means, cfg.action_bound) if cfg.bound_coef > 0 else torch.zeros(())
+                bl = bound_loss(ev.means, cfg.action_bound) if cfg.bound_coef > 0 else torch.zeros((), device=ev.means.device)
                 loss = pl.loss + cfg.value_coef * vl - cfg.entropy_coef * entropy + cfg.bound_coef * bl
                 extra: dict[str, float] = {}
                 if latent_model is not None:

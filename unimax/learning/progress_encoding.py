@@ -97,17 +97,26 @@ class ProgressEncodingTable:
         self.durations = clip_durations.to(torch.float64)
         self.stage_length = float(stage_length)
         self.max_stage = int(stage_index(self.durations.max().reshape(1), stage_length)[0])
-        self._tables: dict[int, torch.Tensor] = {}
+        self._tables: dict[tuple[int, torch.device], torch.Tensor] = {}
+        self._durations: dict[torch.device, torch.Tensor] = {self.durations.device: self.durations}
 
-    def table(self, dim: int) -> torch.Tensor:
-        if dim not in self._tables:
-            self._tables[dim] = sinusoidal_encoding(torch.arange(self.max_stage + 1), dim).to(torch.float32)
-        return self._tables[dim]
+    def table(self, dim: int, device: torch.device | str = "cpu") -> torch.Tensor:
+        """PE(0) … PE(K) (K + 1, dim) in float32, kept on ``device`` once asked for there."""
+        key = (dim, torch.device(device))
+        if key not in self._tables:
+            self._tables[key] = sinusoidal_encoding(torch.arange(self.max_stage + 1), dim).to(device=key[1], dtype=torch.float32)
+        return self._tables[key]
+
+    def durations_on(self, device: torch.device) -> torch.Tensor:
+        """The clips' durations on ``device`` (a GPU run's environment times and clip ids live there)."""
+        if device not in self._durations:
+            self._durations[device] = self.durations.to(device)
+        return self._durations[device]
 
     def encode(self, states: torch.Tensor, times: torch.Tensor, clip_ids: torch.Tensor, use_progress_mask: torch.Tensor) -> torch.Tensor:
         """s̃ = s + φ(t) for states (N, d) of clips ``clip_ids`` at ``times`` (s since the clip's start)."""
         t = times.to(torch.float64).clamp(min=0.0) + TIME_TOLERANCE
         stages = torch.floor(t / self.stage_length).to(torch.long).clamp(max=self.max_stage)
-        active = use_progress_mask.bool() & (t < self.durations[clip_ids])
-        pe = self.table(states.shape[-1])[stages] * active.unsqueeze(-1).to(states.dtype)
+        active = use_progress_mask.bool() & (t < self.durations_on(t.device)[clip_ids])
+        pe = self.table(states.shape[-1], states.device)[stages] * active.unsqueeze(-1).to(states.dtype)
         return states + pe.to(states.dtype)

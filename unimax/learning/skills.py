@@ -71,14 +71,18 @@ class SkillSampler:
         return int(self.centers.shape[0])
 
     def embeddings(self, clip_ids: Tensor, generator: torch.Generator) -> tuple[Tensor, Tensor]:
-        """z (N, E) and whether each is the center itself (N,) for the given clips."""
-        u = self.centers[clip_ids]
-        use_center = torch.rand(clip_ids.shape[0], generator=generator) < self.center_prob
+        """z (N, E) and whether each is the center itself (N,) for the given clips, on the clip ids' device.
+
+        Drawn on the CPU from ``generator`` wherever the ids live, so a GPU run draws the same
+        stream as a CPU run and the centers stay in one place."""
+        clips = clip_ids.cpu()
+        u = self.centers[clips]
+        use_center = torch.rand(clips.shape[0], generator=generator) < self.center_prob
         z = u.clone()
         rows = (~use_center).nonzero().squeeze(1)
         if rows.numel():
             z[rows] = sample_vmf(u[rows], self.kappa, generator=generator)
-        return z, use_center
+        return z.to(clip_ids.device), use_center.to(clip_ids.device)
 
     def other_clips(self, clip_ids: Tensor, generator: torch.Generator) -> Tensor:
         """For each given clip, a uniformly random clip of another skill class (for mismatched negatives).

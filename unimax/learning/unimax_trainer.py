@@ -114,7 +114,12 @@ class UniMaxTrainer:
         elif cfg.encoder:
             self._pending_log_lines.append(f"method={cfg.method} ({METHOD_NAMES[cfg.method]}) needs no stage-1 encoder: encoder={cfg.encoder} is not used")
         self.env = CharacterEnv(dataclasses.replace(cfg.env, seed=cfg.seed), motion_lib=self.lib, character=character)
-        check_trainer_device(self.env.device, cfg.env.backend)
+        check_trainer_device(self.env.device, cfg.method)
+        # the networks, the rollout and the replay follow the environments (MJX: the GPU); the motion
+        # library, the skill and demonstration samplers and the one generator stay on the CPU
+        self.device = self.env.device
+        if self.device.type != "cpu":
+            self._pending_log_lines.append(f"environments, networks and rollouts on {self.device}; motion library and sampling on the CPU")
         self.character = character
         n = self.env.num_envs
         self.frames = cfg.env.disc_history
@@ -132,17 +137,18 @@ class UniMaxTrainer:
         net = cfg.networks
         self.policy = build_policy(net, self.env.obs_size, self.env.num_actions, e)
         if net.init_action == "dataset_mean":
-            start_at_mean_pose(self.policy, self.lib.frames.dof_pos, self.env._pd_offset, self.env._pd_scale)
+            start_at_mean_pose(self.policy, self.lib.frames.dof_pos, self.env._pd_offset.cpu(), self.env._pd_scale.cpu())
+        self.policy.to(self.device)
         self.ppo = PPO(self.policy, cfg.ppo)
         self.progress_normalized = self.source.progress_normalized
         self.disc = ConditionalDiscriminator(
             self.env.disc_obs_size, e_disc, num_frames=self.frames, hidden=net.disc_hidden, activation=net.activation, progress_input=self.progress_normalized,
             latent_scale=latent_scale_for(net.latent_scale, e_disc), dropout=net.disc_dropout, stage_inputs=net.disc_stage_inputs,
             matmul_precision=net.matmul_precision,
-        )
+        ).to(self.device)
         self.disc_optimizer = torch.optim.Adam(self.disc.parameters(), lr=cfg.disc.learning_rate)
         disc_dim = self.disc.sample_dim
-        self.replay = PolicySampleReplay(cfg.disc.replay_capacity, disc_dim, e_disc, keep_prob=cfg.disc.replay_keep_prob)
+        self.replay = PolicySampleReplay(cfg.disc.replay_capacity, disc_dim, e_disc, keep_prob=cfg.disc.replay_keep_prob, device=self.device)
         # the imitation reward (not the paper's; off unless disc.tracking_weight > 0) needs each step's newest frame, time and conditioning
         imitating = cfg.disc.tracking_weight > 0.0 or cfg.disc.travel_weight > 0.0
         self.tracking = TrackingReward(self.lib, character, cfg.disc.tracking_sharpness) if imitating else None
@@ -151,7 +157,7 @@ class UniMaxTrainer:
         self.clip_travel = self.tracking.mean_travel(self.env.dt) if cfg.disc.travel_vmf else None  # vMF environments' travel target
         tracking_extras = {"frame": (self.env.disc_obs_size,), "motion_time": (), "on_center": ()} if self.tracking else {}
         self.buffer = RolloutBuffer(
-            cfg.horizon, n, self.env.obs_size, self.env.num_actions, e,
+            cfg.horizon, n, self.env.obs_size, self.env.num_actions, e, device=self.device,
             extras={"disc_obs": (disc_dim,), "root_height": (), "foot_slip": (), **tracking_extras, **self.source.buffer_extras},
         )
 
@@ -167,7 +173,7 @@ class UniMaxTrainer:
         self.sim_failures = 0
         self.stats = EpisodeStats(self.lib.num_clips)
         self.source_stats: dict[str, float] = {}  # what the skill source logged of the last rollout's rewards
-        self.episode_steps = torch.zeros(n, dtype=torch.long)
+        self.episode_steps = torch.zeros(n, dtype=torch.long, device=self.device)
         # None: i.i.d. noise drawn inside act(), so runs without the option draw exactly as before
         self.noise = CorrelatedNoise(n, self.env.num_actions, cfg.ppo.noise_correlation) if cfg.ppo.noise_correlation > 0 else None
 
@@ -184,7 +190,7 @@ class UniMaxTrainer:
         return self.policy.preprocess(self.source.encode_state(obs, times, clips, use_center), update=update)
 
     def _frame_times(self, motion_times: Tensor) -> Tensor:
-        back = torch.arange(self.frames, dtype=torch.float64) * self.env.dt
+        back = torch.arange(self.frames, dtype=torch.float64, device=motion_times.device) * self.env.dt
         return motion_times.unsqueeze(1) - back
 
     @torch.no_grad()
@@ -219,7 +225,7 @@ class UniMaxTrainer:
             done = terminated | truncated
             if bool(done.any()):
                 ids = done.nonzero().squeeze(1)
-                self.stats.add_episodes(clips[ids], self.episode_steps[ids])
+                self.stats.add_episodes(clips[ids].cpu(), self.episode_steps[ids].cpu())
                 self.episode_steps[ids] = 0
                 if self.noise is not None:
                     self.noise.restart(ids)
@@ -250,13 +256,13 @@ class UniMaxTrainer:
 
     def tracking_reward(self) -> Tensor:
         """``disc.tracking_weight`` · r_track + ``disc.travel_weight`` · r_travel (T, N) of the rollout (zeros when
-        both are off); see :mod:`unimax.learning.tracking`."""
+        both are off); see :mod:`unimax.learning.tracking`. Computed on the CPU, where the motion library is."""
         buf, cfg = self.buffer, self.cfg.disc
         total = torch.zeros(buf.num_steps, buf.num_envs)
         if self.tracking is None:
-            return total
-        x = buf.extras
-        frames, clips = x["frame"].flatten(0, 1), torch.stack(self._step_clips).flatten()
+            return total.to(buf.device)
+        x = {k: buf.extras[k].cpu() for k in ("frame", "motion_time", "on_center")}
+        frames, clips = x["frame"].flatten(0, 1), torch.stack(self._step_clips).cpu().flatten()
         times, on_center = x["motion_time"].flatten().to(torch.float64), x["on_center"].flatten() > 0.5
         paid = self.tracking.paid(clips, times, on_center)
         travel_paid = paid | ~on_center if self.clip_travel is not None else paid  # disc.travel_vmf: the vMF environments too
@@ -268,7 +274,7 @@ class UniMaxTrainer:
                 r = compute()
                 self.source_stats[name] = float(r[where].mean()) if bool(where.any()) else 0.0  # mean over paid steps
                 total += weight * r.reshape(buf.num_steps, buf.num_envs)
-        return total
+        return total.to(buf.device)
 
     def travel_reward(self, frames: Tensor, clips: Tensor, times: Tensor, on_center: Tensor, paid: Tensor) -> Tensor:
         """(T·N,) r_travel of the rollout: frame by frame, or on running means when ``disc.travel_window`` > 0;
@@ -280,7 +286,7 @@ class UniMaxTrainer:
         sim, ref = self.tracking.travel_velocities(frames, clips, times)
         if self.clip_travel is not None:
             ref = torch.where(on_center[:, None], ref, self.clip_travel[clips.long()])
-        dones = self.buffer.dones > 0.5
+        dones = self.buffer.dones.cpu() > 0.5
         return self.travel_window(sim.reshape(t, n, 3), ref.reshape(t, n, 3), paid.reshape(t, n), dones, scale).flatten()
 
     def motion_costs(self) -> Tensor:
@@ -316,8 +322,9 @@ class UniMaxTrainer:
         sums: dict[str, float] = {}
         for _ in range(cfg.mini_batches):
             m = cfg.batch_size
-            pos, z_pos, mis, z_mis = self.source.disc_examples(m, g)  # CALM, C·ASE: no mismatches (mis None)
-            fresh = torch.randint(total, (m // 2 if len(self.replay) else m,), generator=g)
+            examples = self.source.disc_examples(m, g)  # drawn on the CPU; CALM, C·ASE: no mismatches (mis None)
+            pos, z_pos, mis, z_mis = (None if x is None else x.to(self.device) for x in examples)
+            fresh = torch.randint(total, (m // 2 if len(self.replay) else m,), generator=g).to(self.device)
             pol_obs, pol_z = policy_obs_all[fresh], policy_z_all[fresh]
             if len(self.replay):
                 r_obs, r_z = self.replay.sample(m - fresh.numel(), generator=g)
@@ -346,7 +353,7 @@ class UniMaxTrainer:
         self.collect()
         t_collect = time.perf_counter()
         rewards = self.compute_rewards()
-        for step_clips, step_rewards in zip(self._step_clips, rewards):
+        for step_clips, step_rewards in zip(torch.stack(self._step_clips).cpu(), rewards.cpu()):
             self.stats.add_steps(step_clips, step_rewards)
         with torch.no_grad():
             last_values = self.policy.value(self._policy_input(self.env.obs, self.env.motion_times, self.env.clip_ids, self.use_center, update=False), self.z)
@@ -425,7 +432,7 @@ class UniMaxTrainer:
         self.disc_optimizer.load_state_dict(state["disc_optimizer"])
         self.replay.load_state_dict(state["replay"])
         self.env.load_state_dict(state["env"])
-        self.z, self.use_center, self.episode_steps = state["z"].clone(), state["use_center"].clone(), state["episode_steps"].clone()
+        self.z, self.use_center, self.episode_steps = (state[k].to(self.device, copy=True) for k in ("z", "use_center", "episode_steps"))
         if self.noise is not None and "exploration_noise" in state:  # absent: turned on at this resume, every episode's noise starts fresh
             self.noise.load_state_dict(state["exploration_noise"], source)
         self.source.load_checkpoint_state(state)
@@ -510,15 +517,13 @@ METHOD_SECTIONS = ("calm", "case")
 CHANGEABLE_ON_RESUME = ("networks.matmul_precision",)
 
 
-def check_trainer_device(env_device: torch.device, backend: str) -> None:
-    """Refuse environments off the CPU: the networks, the rollout buffer, the skill and discriminator
-    sampling and their generator all live on the CPU, and nothing moves them to the environments'
-    device yet, so an MJX run on a GPU would stop at its first policy call with a device mismatch."""
-    if env_device.type != "cpu":
+def check_trainer_device(env_device: torch.device, method: str) -> None:
+    """Refuse the baselines off the CPU: UniMax's trainer follows its environments' device (MJX on a
+    GPU), while CALM's and C·ASE's encoders, windows and latent timers are kept on the CPU only."""
+    if env_device.type != "cpu" and method != "unimax":
         raise NotImplementedError(
-            f"env.backend={backend} keeps its environments on {env_device}, and the trainer runs on the CPU only "
-            "(its networks and samplers are not moved to the environments' device yet). On this release train with "
-            "env.backend=mujoco; benchmarks/mjx_throughput.py measures the MJX environments on a GPU"
+            f"method={method} ({METHOD_NAMES.get(method, method)}) trains on the CPU only, and these environments are on "
+            f"{env_device}: train it with env.backend=mujoco (method=unimax follows its environments to a GPU)"
         )
 
 
