@@ -31,10 +31,14 @@ env:
   # paper's transitions (s_t, s_t+1), so D and q see the same samples for every method
   disc_history: 2
   compile_observations: true
+  joint_limits: hard  # as cpu-ss12
 ppo:
   learning_rate: 0.0002
   late_learning_rate: 0.00005   # as cpu-ss12: from 25M samples on
   late_after_samples: 25_000_000
+  anneal_log_std_to: -2.9  # as cpu-ss12
+  anneal_log_std_from_samples: 40_000_000
+  anneal_log_std_over_samples: 5_000_000
   num_epochs: 2
   num_mini_batches: 16   # 2048 transitions each, as cpu-ss12's
   clip: 0.2
@@ -58,6 +62,9 @@ disc:
   replay_capacity: 50000
   replay_keep_prob: 0.1
   reward_scale: 2.0
+  action_rate_weight: 0.3  # as cpu-ss12
+  action_rate_scale: 10.0
+  motion_costs_start_samples: 9_830_400
   loss:
     reduction: calm  # C·ASE's 0.5 · (BCE(positives) + BCE(policy)), CALM's too; it has no mismatched negatives
 case:

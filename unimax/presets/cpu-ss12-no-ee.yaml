@@ -23,10 +23,14 @@ env:
   hybrid_prob: 0.5
   disc_history: 2
   compile_observations: true
+  joint_limits: hard  # as cpu-ss12
 ppo:
   learning_rate: 0.0002
   late_learning_rate: 0.00005   # as cpu-ss12: from 25M samples on
   late_after_samples: 25_000_000
+  anneal_log_std_to: -2.9  # as cpu-ss12
+  anneal_log_std_from_samples: 40_000_000
+  anneal_log_std_over_samples: 5_000_000
   num_epochs: 2
   num_mini_batches: 16   # 2048 transitions each, as cpu-small's at 256 envs
   clip: 0.2
@@ -53,3 +57,6 @@ disc:
   replay_capacity: 50000
   replay_keep_prob: 0.1
   reward_scale: 2.0
+  action_rate_weight: 0.3  # as cpu-ss12
+  action_rate_scale: 10.0
+  motion_costs_start_samples: 9_830_400
