@@ -27,8 +27,8 @@ def init_from_environment() -> bool:
     """Join the process group torchrun describes in the environment; False when not launched so."""
     if int(os.environ.get("WORLD_SIZE", "1")) <= 1 or (dist.is_available() and dist.is_initialized()):
         return world_size() > 1
-    # collectives go by the tensor's device: the trainer's networks are on the CPU (gloo) even
-    # where the environments run on a GPU (mjx), and nccl alone cannot reduce CPU tensors
+    # collectives go by the tensor's device: the networks follow the environments (nccl on a GPU),
+    # while the stop flags and logged means are CPU tensors, which nccl alone cannot reduce (gloo)
     backend = "cpu:gloo,cuda:nccl" if torch.cuda.is_available() else "gloo"
     dist.init_process_group(backend=backend)
     return True

@@ -258,9 +258,9 @@ class UniMaxTrainer:
         """``disc.tracking_weight`` · r_track + ``disc.travel_weight`` · r_travel (T, N) of the rollout (zeros when
         both are off); see :mod:`unimax.learning.tracking`. Computed on the CPU, where the motion library is."""
         buf, cfg = self.buffer, self.cfg.disc
-        total = torch.zeros(buf.num_steps, buf.num_envs)
         if self.tracking is None:
-            return total.to(buf.device)
+            return torch.zeros(buf.num_steps, buf.num_envs, device=buf.device)
+        total = torch.zeros(buf.num_steps, buf.num_envs)
         x = {k: buf.extras[k].cpu() for k in ("frame", "motion_time", "on_center")}
         frames, clips = x["frame"].flatten(0, 1), torch.stack(self._step_clips).cpu().flatten()
         times, on_center = x["motion_time"].flatten().to(torch.float64), x["on_center"].flatten() > 0.5
